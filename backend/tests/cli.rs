@@ -1,0 +1,199 @@
+//! The `swarm` binary end to end: JSON output of `sim` and `bench sim`, recordings,
+//! and bad input (flags, configs, maps) giving exit code 2 and one line that names
+//! the problem.
+
+use std::process::{Command, Output};
+
+fn swarm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn json_lines(out: &Output) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}")))
+        .collect()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+#[test]
+fn sim_json_prints_one_line_per_episode_and_a_summary() {
+    let out = swarm(&[
+        "sim",
+        "--scenario",
+        "v4",
+        "--blue",
+        "random",
+        "--episodes",
+        "3",
+        "--seed",
+        "5",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 4);
+    for (e, l) in lines[..3].iter().enumerate() {
+        for key in [
+            "episode",
+            "seed",
+            "outcome",
+            "steps",
+            "blue_alive",
+            "red_alive",
+            "return",
+        ] {
+            assert!(l.get(key).is_some(), "missing {key} in {l}");
+        }
+        assert_eq!(l["episode"], e as u64);
+        assert_eq!(l["seed"], 5 + e as u64);
+        assert!(["win", "draw", "loss"].contains(&l["outcome"].as_str().unwrap()));
+    }
+    let s = &lines[3]["summary"];
+    for key in [
+        "episodes",
+        "wins",
+        "draws",
+        "losses",
+        "win_rate",
+        "env_steps_per_sec",
+    ] {
+        assert!(s.get(key).is_some(), "missing {key} in {s}");
+    }
+    assert_eq!(s["episodes"], 3);
+    let total =
+        s["wins"].as_u64().unwrap() + s["draws"].as_u64().unwrap() + s["losses"].as_u64().unwrap();
+    assert_eq!(total, 3);
+    // The same seed reproduces the same episodes, on any thread count.
+    let again = swarm(&[
+        "sim",
+        "--scenario",
+        "v4",
+        "--blue",
+        "random",
+        "--episodes",
+        "3",
+        "--seed",
+        "5",
+        "--json",
+        "--threads",
+        "1",
+    ]);
+    let again = json_lines(&again);
+    assert_eq!(lines[..3], again[..3]);
+}
+
+#[test]
+fn sim_records_episodes_that_replay_without_a_policy() {
+    let dir = std::env::temp_dir().join(format!("swarm-cli-rec-{}", std::process::id()));
+    let out = swarm(&[
+        "sim",
+        "--scenario",
+        "v4",
+        "--episodes",
+        "2",
+        "--seed",
+        "1",
+        "--json",
+        "--record",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = std::fs::read_to_string(dir.join("episode-00001.json")).unwrap();
+    let rec = swarm_sim::Recording::from_json(&text).unwrap();
+    assert_eq!(rec.seed, 2);
+    assert_eq!(rec.n, 4);
+    assert_eq!(rec.frames[0].robots.len(), 8);
+    let steps = json_lines(&out)[1]["steps"].as_u64().unwrap();
+    assert_eq!(rec.frames.len() as u64, steps + 1);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn bench_sim_prints_the_documented_fields() {
+    let out = swarm(&[
+        "bench",
+        "sim",
+        "--scenario",
+        "v12",
+        "--steps",
+        "200",
+        "--threads",
+        "1",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let l = &json_lines(&out)[0];
+    for key in [
+        "scenario",
+        "threads",
+        "env_steps",
+        "seconds",
+        "env_steps_per_sec",
+        "robot_steps_per_sec",
+    ] {
+        assert!(l.get(key).is_some(), "missing {key} in {l}");
+    }
+    assert!(l["env_steps"].as_u64().unwrap() >= 200);
+}
+
+fn assert_input_error(args: &[&str], needle: &str) {
+    let out = swarm(args);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: `{err}` should contain `{needle}`"
+    );
+    assert!(!err.contains("panicked") && !err.contains("RUST_BACKTRACE"));
+}
+
+#[test]
+fn bad_input_exits_with_2_and_one_line() {
+    assert_input_error(&["sim", "--episodes", "0"], "--episodes");
+    assert_input_error(&["sim", "--scenario", "v4", "--blue", "smart"], "--blue");
+    assert_input_error(&["sim", "--frobnicate"], "--frobnicate");
+    assert_input_error(&["sim", "--scenario", "x4"], "unknown scenario `x4`");
+    assert_input_error(
+        &["sim", "--set", "combat.rho_x=3"],
+        "unknown config key `combat.rho_x`",
+    );
+    assert_input_error(
+        &["sim", "--set", "combat.rho_a=-2"],
+        "`combat.rho_a` = -2 is out of range",
+    );
+    assert_input_error(&["sim", "--profile", "nope"], "unknown profile `nope`");
+    assert_input_error(&["sim", "--map", "/no/such.toml"], "/no/such.toml");
+    assert_input_error(&["bench", "sim", "--threads", "0"], "--threads");
+    let dir = std::env::temp_dir().join(format!("swarm-cli-map-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "name = \"bad\"\nwidth = 10.0\nheight = 10.0\nwall_thickness = 0.2\nwalls = [[0.0, 0.0, 20.0, 0.0]]\n").unwrap();
+    assert_input_error(
+        &["sim", "--map", bad.to_str().unwrap()],
+        "outside the arena",
+    );
+    std::fs::write(&bad, "name = \"bad\"\nwidth = 10.0\nwalls = [\n").unwrap();
+    assert_input_error(&["sim", "--map", bad.to_str().unwrap()], "invalid TOML");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn help_works_on_every_subcommand() {
+    for args in [
+        &["--help"][..],
+        &["sim", "--help"],
+        &["bench", "sim", "--help"],
+    ] {
+        let out = swarm(args);
+        assert!(out.status.success());
+        assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
+    }
+}

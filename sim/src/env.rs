@@ -1,0 +1,624 @@
+//! The env contract for learning: `reset` and `step` return everything learning needs
+//! (per-agent macro observations, global state, avail masks, who must decide, the
+//! shared reward, per-agent ended flags and durations, done, outcome and per-step
+//! info), so that learning never re-derives a rule. Pure and seeded: one seed fixes
+//! the layout, the search points and the noise.
+
+use crate::combat::{self, Launch};
+use crate::config::Timing;
+use crate::dynamics::{self, Command};
+use crate::expert;
+use crate::macro_action::{self, avail, ends, MacroAction, Sight, N_MACRO};
+use crate::perception::{self, obs_features, Perception, STATE_FEATURES};
+use crate::planner;
+use crate::record::{Frame, Recording, RECORDING_VERSION};
+use crate::spawn;
+use crate::state::{Layout, Robot, Scenario, Team, World};
+use crate::SimError;
+use nalgebra::Point2;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// Who controls a team.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Control {
+    /// Macro-actions chosen from outside through `step` (blue only).
+    Agents,
+    /// The expert system.
+    Expert,
+    /// Robots hold still (they still fire by the combat rules): for scripted tests.
+    Idle,
+}
+
+/// The end of an episode, for blue.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    Win,
+    Draw,
+    Loss,
+}
+
+impl Outcome {
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Win => "win",
+            Outcome::Draw => "draw",
+            Outcome::Loss => "loss",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EnvOptions {
+    pub blue: Control,
+    pub red: Control,
+    /// Keep a [`Recording`] of every episode.
+    pub record: bool,
+}
+
+impl Default for EnvOptions {
+    fn default() -> Self {
+        EnvOptions {
+            blue: Control::Agents,
+            red: Control::Expert,
+            record: false,
+        }
+    }
+}
+
+/// What blue agents observe at a step.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Observation {
+    /// Macro observations Z_i of the blue agents: N x I x n_f, row-major.
+    pub obs: Vec<f32>,
+    /// Global state S: I x 5, blue rows first.
+    pub state: Vec<f32>,
+    /// Avail masks (search, escape, support, chase) per blue agent; all false when dead.
+    pub avail: Vec<[bool; N_MACRO]>,
+    /// Agents that must choose a macro-action at the next `step`.
+    pub must_decide: Vec<bool>,
+}
+
+/// Per-step events.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepInfo {
+    /// `(shooter, target)` global indices (blue `0..n`, red `n..2n`).
+    pub launches: Vec<(usize, usize)>,
+    pub hits: Vec<(usize, usize)>,
+    /// Robots that died this step.
+    pub killed: Vec<usize>,
+    /// Per robot (all 2N): a contact was resolved this step.
+    pub collisions: Vec<bool>,
+    pub blue_alive: usize,
+    pub red_alive: usize,
+}
+
+/// Everything a step returns.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepOutput {
+    pub observation: Observation,
+    /// The shared allocation reward r_a.
+    pub reward: f32,
+    /// Per blue agent: its macro-action ended this step (by its event, a sync
+    /// boundary, or death).
+    pub ended: Vec<bool>,
+    /// Per blue agent: steps its macro-action lasted (meaningful where `ended`).
+    pub durations: Vec<u32>,
+    /// Per blue agent: the macro-action that ran this step and its subgoal.
+    pub macro_actions: Vec<MacroAction>,
+    pub subgoals: Vec<Point2<f32>>,
+    /// Per blue agent: the planning reward r_p of the low level.
+    pub planning_rewards: Vec<f32>,
+    pub done: bool,
+    pub outcome: Option<Outcome>,
+    pub info: StepInfo,
+}
+
+/// One battle.
+#[derive(Clone, Debug)]
+pub struct Env {
+    world: World,
+    opts: EnvOptions,
+    rng: ChaCha8Rng,
+    seed: u64,
+    step: u32,
+    done: bool,
+    outcome: Option<Outcome>,
+    last_obs: Observation,
+    prev_diff: i64,
+    recording: Option<Recording>,
+    // Reused buffers of the hot path.
+    launches: Vec<Launch>,
+    prev_p: Vec<Point2<f32>>,
+    sights: Vec<Sight>,
+}
+
+/// Seeds of the layout and episode random streams derived from one seed.
+fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    rng
+}
+
+/// Draws the layout that `Env::reset(seed)` uses.
+pub fn draw_layout(scenario: &Scenario, seed: u64) -> Result<Layout, SimError> {
+    spawn::draw_layout(scenario, &mut rng_for(seed, 1))
+}
+
+impl Env {
+    pub fn new(scenario: Arc<Scenario>, opts: EnvOptions) -> Result<Env, SimError> {
+        if opts.red == Control::Agents {
+            return Err(SimError::Scenario(
+                "red is the expert team; it cannot take decisions".into(),
+            ));
+        }
+        let world = World {
+            scenario,
+            robots: Vec::new(),
+            perception: Perception::default(),
+        };
+        Ok(Env {
+            world,
+            opts,
+            rng: rng_for(0, 2),
+            seed: 0,
+            step: 0,
+            done: true,
+            outcome: None,
+            last_obs: Observation::default(),
+            prev_diff: 0,
+            recording: None,
+            launches: Vec::new(),
+            prev_p: Vec::new(),
+            sights: Vec::new(),
+        })
+    }
+
+    pub fn scenario(&self) -> &Arc<Scenario> {
+        &self.world.scenario
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn options(&self) -> EnvOptions {
+        self.opts
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Steps taken in this episode.
+    pub fn steps(&self) -> u32 {
+        self.step
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.outcome
+    }
+
+    /// The observation after the last `reset` or `step`.
+    pub fn observation(&self) -> &Observation {
+        &self.last_obs
+    }
+
+    /// Observation features per row (n_f).
+    pub fn obs_features(&self) -> usize {
+        obs_features(&self.world)
+    }
+
+    /// Starts an episode with a fresh layout drawn from `seed`.
+    pub fn reset(&mut self, seed: u64) -> Result<Observation, SimError> {
+        let layout = draw_layout(&self.world.scenario, seed)?;
+        self.reset_with_layout(&layout, seed)
+    }
+
+    /// Starts an episode from a given layout (a training instance keeps one layout);
+    /// `seed` fixes everything else (search points, noise).
+    pub fn reset_with_layout(
+        &mut self,
+        layout: &Layout,
+        seed: u64,
+    ) -> Result<Observation, SimError> {
+        let sc = self.world.scenario.clone();
+        if layout.blue.len() != sc.n || layout.red.len() != sc.n {
+            return Err(SimError::Scenario(format!(
+                "layout has {} blue and {} red robots; the scenario needs {} each",
+                layout.blue.len(),
+                layout.red.len(),
+                sc.n
+            )));
+        }
+        let vit = sc.cfg.robot.vitality;
+        self.world.robots = layout
+            .blue
+            .iter()
+            .map(|&p| Robot::new(Team::Blue, p, vit))
+            .chain(layout.red.iter().map(|&p| Robot::new(Team::Red, p, vit)))
+            .collect();
+        self.rng = rng_for(seed, 2);
+        self.seed = seed;
+        self.step = 0;
+        self.done = false;
+        self.outcome = None;
+        self.prev_diff = 0;
+        self.refresh_perception();
+        let n = sc.n;
+        self.sights = (0..2 * n).map(|i| Sight::of(&self.world, i)).collect();
+        let mut obs = Observation::default();
+        let decide_now = self.opts.blue == Control::Agents;
+        obs.must_decide = vec![decide_now; n];
+        self.fill_observation(&mut obs);
+        self.recording = self.opts.record.then(|| Recording {
+            version: RECORDING_VERSION,
+            scenario: sc.name.clone(),
+            n,
+            seed,
+            config: sc.cfg.clone(),
+            map: sc.map.clone(),
+            frames: vec![Frame::capture(&self.world, 0, vec![], vec![])],
+            outcome: None,
+        });
+        self.last_obs = obs.clone();
+        Ok(obs)
+    }
+
+    /// The recording of the current (or just finished) episode, if recording is on.
+    pub fn recording(&self) -> Option<&Recording> {
+        self.recording.as_ref()
+    }
+
+    pub fn take_recording(&mut self) -> Option<Recording> {
+        self.recording.take()
+    }
+
+    /// One step. `decisions[i]` must be `Some` exactly for the blue agents that must
+    /// decide, with an available macro-action; with an expert or idle blue team pass
+    /// an empty slice.
+    pub fn step(&mut self, decisions: &[Option<MacroAction>]) -> Result<StepOutput, SimError> {
+        let mut out = StepOutput::default();
+        self.step_into(decisions, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Env::step`] into a reused output.
+    pub fn step_into(
+        &mut self,
+        decisions: &[Option<MacroAction>],
+        out: &mut StepOutput,
+    ) -> Result<(), SimError> {
+        if self.done {
+            return Err(SimError::Decision("the episode is over; call reset".into()));
+        }
+        self.apply_decisions(decisions)?;
+        let sc = self.world.scenario.clone();
+        let n = sc.n;
+        let m = 2 * n;
+        let cfg = &sc.cfg;
+
+        // 1. Subgoals: macro-actions for blue agents, the expert (or idle) otherwise.
+        let blue_groups = (self.opts.red == Control::Expert)
+            .then(|| expert::group_centres(&self.world, Team::Blue));
+        let red_groups = (self.opts.blue == Control::Expert)
+            .then(|| expert::group_centres(&self.world, Team::Red));
+        for i in 0..m {
+            if !self.world.robots[i].alive {
+                continue;
+            }
+            let team = self.world.robots[i].team;
+            let control = if team == Team::Blue {
+                self.opts.blue
+            } else {
+                self.opts.red
+            };
+            match control {
+                Control::Agents => {
+                    let (q, sp) = macro_action::macro_subgoal(&self.world, i, &mut self.rng);
+                    let r = &mut self.world.robots[i];
+                    r.subgoal = q;
+                    r.search_point = sp;
+                }
+                Control::Expert => {
+                    let groups = if team == Team::Red {
+                        &blue_groups
+                    } else {
+                        &red_groups
+                    };
+                    let (mode, q) =
+                        expert::decide(&self.world, i, groups.as_deref().unwrap_or(&[]));
+                    let r = &mut self.world.robots[i];
+                    if mode != r.macro_action {
+                        r.macro_steps = 0;
+                    }
+                    r.macro_action = mode;
+                    r.subgoal = q;
+                }
+                Control::Idle => {
+                    let r = &mut self.world.robots[i];
+                    r.subgoal = r.p;
+                }
+            }
+        }
+
+        // 2. Primitive actions from the low level (all from the same snapshot).
+        let commands: Vec<Command> = (0..m)
+            .map(|i| {
+                let r = &self.world.robots[i];
+                let idle = (r.team == Team::Blue && self.opts.blue == Control::Idle)
+                    || (r.team == Team::Red && self.opts.red == Control::Idle);
+                if !r.alive || idle {
+                    Command::default()
+                } else {
+                    planner::plan(&self.world, i, r.subgoal)
+                }
+            })
+            .collect();
+
+        // 3. Launches from the snapshot at step k.
+        let mut launches = std::mem::take(&mut self.launches);
+        combat::fire_into(&mut self.world, &mut launches);
+
+        // 4. Dynamics and contacts.
+        self.prev_p.clear();
+        self.prev_p.extend(self.world.robots.iter().map(|r| r.p));
+        for (r, cmd) in self.world.robots.iter_mut().zip(&commands) {
+            if r.alive {
+                dynamics::integrate(r, *cmd, &cfg.robot, cfg.world.dt);
+            }
+        }
+        let mut collisions = vec![false; m];
+        dynamics::resolve_contacts(&mut self.world, &mut collisions);
+
+        // 5. Hits (eq. 26) against the positions at k+1, applied simultaneously.
+        let mut damage = vec![0u32; m];
+        let mut hit_list = Vec::new();
+        for l in &launches {
+            if combat::hits(l, self.world.robots[l.target].p, cfg.robot.radius) {
+                damage[l.target] += 1;
+                hit_list.push((l.shooter, l.target));
+            }
+        }
+        let was_alive: Vec<bool> = self.world.robots.iter().map(|r| r.alive).collect();
+        let mut killed = Vec::new();
+        let mut red_killed = 0u32;
+        for (i, r) in self.world.robots.iter_mut().enumerate() {
+            if damage[i] == 0 || !r.alive {
+                continue;
+            }
+            r.vitality = r.vitality.saturating_sub(damage[i]);
+            if r.vitality == 0 {
+                r.alive = false;
+                r.v = nalgebra::Vector2::zeros();
+                r.omega = 0.0;
+                r.engaged = false;
+                killed.push(i);
+                if r.team == Team::Red {
+                    red_killed += 1;
+                }
+            }
+        }
+        self.step += 1;
+
+        // 6. Perception at k+1, then the end events of every agent.
+        self.refresh_perception();
+        let timing = cfg.macro_actions.timing;
+        let sync_now = self.step.is_multiple_of(cfg.macro_actions.n_sync);
+        let mut ended = vec![false; n];
+        let mut durations = vec![0u32; n];
+        for r in self.world.robots.iter_mut() {
+            if r.alive {
+                r.macro_steps += 1;
+            }
+        }
+        // Chase and escape end on enemies alone; their result decides who is engaged,
+        // which the search and support events of allies then read.
+        for i in 0..m {
+            let enemy_seen = self.world.seen_enemies(i).next().is_some();
+            let r = &self.world.robots[i];
+            let agent = r.team == Team::Blue && self.opts.blue == Control::Agents;
+            if agent && was_alive[i] {
+                let by_event = timing == Timing::Event
+                    && r.macro_action.is_engaging()
+                    && ends(
+                        r.macro_action,
+                        Sight {
+                            enemy_seen,
+                            engaged_ally_seen: false,
+                        },
+                    );
+                let by_sync = timing == Timing::Sync && sync_now;
+                ended[i] = !r.alive || by_event || by_sync;
+            }
+            let engaged = r.alive && r.macro_action.is_engaging() && !(agent && ended[i]);
+            self.world.robots[i].engaged = engaged;
+        }
+        for i in 0..m {
+            self.sights[i] = Sight::of(&self.world, i);
+            let r = &self.world.robots[i];
+            let agent = r.team == Team::Blue && self.opts.blue == Control::Agents;
+            if agent && was_alive[i] && timing == Timing::Event && !r.macro_action.is_engaging() {
+                ended[i] = !r.alive || ends(r.macro_action, self.sights[i]);
+            }
+            if i < n && ended[i] {
+                durations[i] = r.macro_steps;
+            }
+        }
+
+        // 7. Reward, end of episode.
+        let diff = i64::from(self.world.vitality_sum(Team::Blue))
+            - i64::from(self.world.vitality_sum(Team::Red));
+        let mut reward = cfg.reward.scale * (diff - self.prev_diff) as f32
+            + cfg.reward.kill_bonus * red_killed as f32;
+        self.prev_diff = diff;
+        let blue_alive = self.world.alive_count(Team::Blue);
+        let red_alive = self.world.alive_count(Team::Red);
+        let done = blue_alive == 0 || red_alive == 0 || self.step >= cfg.world.episode_steps;
+        let outcome = done.then(|| match blue_alive.cmp(&red_alive) {
+            std::cmp::Ordering::Greater => Outcome::Win,
+            std::cmp::Ordering::Equal => Outcome::Draw,
+            std::cmp::Ordering::Less => Outcome::Loss,
+        });
+        if outcome == Some(Outcome::Win) {
+            reward += cfg.reward.win_bonus;
+        }
+        self.done = done;
+        self.outcome = outcome;
+
+        // 8. Planning reward of the low level, per blue agent.
+        let eps_p = cfg.reward.eps_p;
+        let planning_rewards: Vec<f32> = (0..n)
+            .map(|i| {
+                let r = &self.world.robots[i];
+                if !was_alive[i] {
+                    return 0.0;
+                }
+                let before = (r.subgoal - self.prev_p[i]).norm();
+                let r_pt = if before > 1e-3 {
+                    -(r.subgoal - r.p).norm() / before
+                } else {
+                    0.0
+                };
+                let r_pa = if collisions[i] {
+                    cfg.reward.collision_penalty
+                } else {
+                    0.0
+                };
+                eps_p * r_pt + (1.0 - eps_p) * r_pa
+            })
+            .collect();
+
+        // 9. Who decides next, and what they observe.
+        let obs = &mut out.observation;
+        obs.must_decide.clear();
+        obs.must_decide.extend((0..n).map(|i| {
+            !done
+                && self.opts.blue == Control::Agents
+                && self.world.robots[i].alive
+                && match timing {
+                    Timing::Event => ended[i],
+                    Timing::Sync => sync_now,
+                }
+        }));
+        self.fill_observation(obs);
+
+        if let Some(rec) = self.recording.as_mut() {
+            let as_u32 = |&(a, b): &(usize, usize)| [a as u32, b as u32];
+            let ls: Vec<(usize, usize)> = launches.iter().map(|l| (l.shooter, l.target)).collect();
+            rec.frames.push(Frame::capture(
+                &self.world,
+                self.step,
+                ls.iter().map(as_u32).collect(),
+                hit_list.iter().map(as_u32).collect(),
+            ));
+            rec.outcome = outcome;
+        }
+
+        out.reward = reward;
+        out.ended = ended;
+        out.durations = durations;
+        out.macro_actions = (0..n).map(|i| self.world.robots[i].macro_action).collect();
+        out.subgoals = (0..n).map(|i| self.world.robots[i].subgoal).collect();
+        out.planning_rewards = planning_rewards;
+        out.done = done;
+        out.outcome = outcome;
+        out.info = StepInfo {
+            launches: launches.iter().map(|l| (l.shooter, l.target)).collect(),
+            hits: hit_list,
+            killed,
+            collisions,
+            blue_alive,
+            red_alive,
+        };
+        self.launches = launches;
+        self.last_obs.clone_from(&out.observation);
+        Ok(())
+    }
+
+    fn apply_decisions(&mut self, decisions: &[Option<MacroAction>]) -> Result<(), SimError> {
+        let n = self.world.n();
+        if self.opts.blue != Control::Agents {
+            if decisions.iter().any(Option::is_some) {
+                return Err(SimError::Decision(
+                    "blue is not controlled by agents; pass no decisions".into(),
+                ));
+            }
+            return Ok(());
+        }
+        if decisions.len() != n {
+            return Err(SimError::Decision(format!(
+                "expected {n} decisions (one per blue agent), got {}",
+                decisions.len()
+            )));
+        }
+        for (i, d) in decisions.iter().enumerate() {
+            match (self.last_obs.must_decide[i], d) {
+                (true, Some(a)) if !self.last_obs.avail[i][a.index()] => {
+                    return Err(SimError::Decision(format!(
+                        "agent {i}: `{}` is masked (avail {:?})",
+                        a.name(),
+                        self.last_obs.avail[i]
+                    )));
+                }
+                (true, None) => {
+                    return Err(SimError::Decision(format!(
+                        "agent {i} must decide at this step"
+                    )))
+                }
+                (false, Some(a)) => {
+                    return Err(SimError::Decision(format!(
+                        "agent {i} is not at a decision point (got `{}`)",
+                        a.name()
+                    )))
+                }
+                _ => {}
+            }
+        }
+        for (i, d) in decisions.iter().enumerate() {
+            if let Some(a) = d {
+                let r = &mut self.world.robots[i];
+                r.macro_action = *a;
+                r.macro_steps = 0;
+                r.search_point = None;
+                r.engaged = a.is_engaging();
+            }
+        }
+        Ok(())
+    }
+
+    fn refresh_perception(&mut self) {
+        let mut p = std::mem::take(&mut self.world.perception);
+        p.update(&self.world);
+        self.world.perception = p;
+    }
+
+    fn fill_observation(&mut self, obs: &mut Observation) {
+        let n = self.world.n();
+        let rows = 2 * n;
+        let nf = obs_features(&self.world);
+        obs.obs.resize(n * rows * nf, 0.0);
+        for i in 0..n {
+            let slice = &mut obs.obs[i * rows * nf..(i + 1) * rows * nf];
+            perception::observe(&self.world, i, &mut self.rng, slice);
+        }
+        obs.state.resize(rows * STATE_FEATURES, 0.0);
+        perception::global_state(&self.world, &mut obs.state);
+        obs.avail.clear();
+        obs.avail.extend((0..n).map(|i| {
+            if self.world.robots[i].alive {
+                avail(self.sights[i])
+            } else {
+                [false; N_MACRO]
+            }
+        }));
+    }
+}
