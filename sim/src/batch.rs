@@ -11,7 +11,9 @@ use std::sync::Arc;
 pub struct BatchEnv {
     envs: Vec<Env>,
     outputs: Vec<StepOutput>,
-    pool: rayon::ThreadPool,
+    /// None with one thread: the batch steps on the caller's thread, without handing
+    /// every call to a pool worker and waiting for it.
+    pool: Option<rayon::ThreadPool>,
     /// With auto-reset, env k's e-th episode uses seed `mix(base, k, e)`.
     auto_reset: Option<u64>,
     episodes: Vec<u64>,
@@ -37,10 +39,16 @@ impl BatchEnv {
         if b == 0 {
             return Err(SimError::Scenario("a batch needs at least one env".into()));
         }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads.max(1))
-            .build()
-            .map_err(|e| SimError::Scenario(format!("cannot start {threads} threads: {e}")))?;
+        let pool = if threads <= 1 {
+            None
+        } else {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| SimError::Scenario(format!("cannot start {threads} threads: {e}")))?,
+            )
+        };
         let envs = (0..b)
             .map(|_| Env::new(scenario.clone(), opts))
             .collect::<Result<Vec<_>, _>>()?;
@@ -84,12 +92,12 @@ impl BatchEnv {
                 self.envs.len()
             )));
         }
-        self.pool.install(|| {
-            self.envs
-                .par_iter_mut()
-                .zip(seeds)
-                .try_for_each(|(env, &s)| env.reset(s).map(|_| ()))
-        })
+        let envs = &mut self.envs;
+        let reset = || envs.par_iter_mut().zip(seeds).try_for_each(|(env, &s)| env.reset(s).map(|_| ()));
+        match &self.pool {
+            Some(pool) => pool.install(reset),
+            None => self.envs.iter_mut().zip(seeds).try_for_each(|(env, &s)| env.reset(s).map(|_| ())),
+        }
     }
 
     /// Resets env k with the auto-reset seed of its first episode.
@@ -120,21 +128,30 @@ impl BatchEnv {
         let envs = &mut self.envs;
         let outputs = &mut self.outputs;
         let episodes = &mut self.episodes;
-        self.pool.install(|| {
-            envs.par_iter_mut()
-                .zip(outputs.par_iter_mut())
-                .zip(episodes.par_iter_mut())
+        let step_one = |(k, ((env, out), episode)): (usize, ((&mut Env, &mut StepOutput), &mut u64))| {
+            let d: &[Option<MacroAction>] = decisions.get(k).map_or(&[], |v| v.as_slice());
+            env.step_into(d, out)?;
+            if let (true, Some(base)) = (out.done, auto) {
+                *episode += 1;
+                env.reset(episode_seed(base, k as u64, *episode))?;
+            }
+            Ok::<(), SimError>(())
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                envs.par_iter_mut()
+                    .zip(outputs.par_iter_mut())
+                    .zip(episodes.par_iter_mut())
+                    .enumerate()
+                    .try_for_each(step_one)
+            })?,
+            None => envs
+                .iter_mut()
+                .zip(outputs.iter_mut())
+                .zip(episodes.iter_mut())
                 .enumerate()
-                .try_for_each(|(k, ((env, out), episode))| {
-                    let d: &[Option<MacroAction>] = decisions.get(k).map_or(&[], |v| v.as_slice());
-                    env.step_into(d, out)?;
-                    if let (true, Some(base)) = (out.done, auto) {
-                        *episode += 1;
-                        env.reset(episode_seed(base, k as u64, *episode))?;
-                    }
-                    Ok::<(), SimError>(())
-                })
-        })?;
+                .try_for_each(step_one)?,
+        }
         Ok(&self.outputs)
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::map::Map;
 use nalgebra::{Isometry2, Point2, Vector2};
-use parry2d::bounding_volume::Aabb;
+use parry2d::bounding_volume::{Aabb, BoundingVolume};
 use parry2d::partitioning::{Bvh, BvhBuildStrategy, TraversalAction};
 use parry2d::query::{PointQuery, Ray, RayCast};
 use parry2d::shape::Cuboid;
@@ -86,9 +86,12 @@ impl Walls {
             return true;
         }
         let ray = Ray::new(a, dir);
+        // The segment's box prunes most nodes before the (costlier) ray-box test.
+        let seg_box = Aabb::new(a.inf(&b), a.sup(&b));
         let mut blocked = false;
         self.bvh.traverse(|node| {
-            if node.aabb().cast_local_ray(&ray, 1.0, true).is_none() {
+            let node_box = node.aabb();
+            if !node_box.intersects(&seg_box) || node_box.cast_local_ray(&ray, 1.0, true).is_none() {
                 return TraversalAction::Prune;
             }
             if let Some(leaf) = node.leaf_data() {
