@@ -18,6 +18,12 @@ fn json_lines(out: &Output) -> Vec<serde_json::Value> {
         .collect()
 }
 
+fn assert_keys(value: &serde_json::Value, keys: &[&str]) {
+    for key in keys {
+        assert!(value.get(key).is_some(), "missing {key} in {value}");
+    }
+}
+
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).to_string()
 }
@@ -40,32 +46,34 @@ fn sim_json_prints_one_line_per_episode_and_a_summary() {
     let lines = json_lines(&out);
     assert_eq!(lines.len(), 4);
     for (e, l) in lines[..3].iter().enumerate() {
-        for key in [
-            "episode",
-            "seed",
-            "outcome",
-            "steps",
-            "blue_alive",
-            "red_alive",
-            "return",
-        ] {
-            assert!(l.get(key).is_some(), "missing {key} in {l}");
-        }
+        assert_keys(
+            l,
+            &[
+                "episode",
+                "seed",
+                "outcome",
+                "steps",
+                "blue_alive",
+                "red_alive",
+                "return",
+            ],
+        );
         assert_eq!(l["episode"], e as u64);
         assert_eq!(l["seed"], 5 + e as u64);
         assert!(["win", "draw", "loss"].contains(&l["outcome"].as_str().unwrap()));
     }
     let s = &lines[3]["summary"];
-    for key in [
-        "episodes",
-        "wins",
-        "draws",
-        "losses",
-        "win_rate",
-        "env_steps_per_sec",
-    ] {
-        assert!(s.get(key).is_some(), "missing {key} in {s}");
-    }
+    assert_keys(
+        s,
+        &[
+            "episodes",
+            "wins",
+            "draws",
+            "losses",
+            "win_rate",
+            "env_steps_per_sec",
+        ],
+    );
     assert_eq!(s["episodes"], 3);
     let total =
         s["wins"].as_u64().unwrap() + s["draws"].as_u64().unwrap() + s["losses"].as_u64().unwrap();
@@ -130,16 +138,17 @@ fn bench_sim_prints_the_documented_fields() {
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let l = &json_lines(&out)[0];
-    for key in [
-        "scenario",
-        "threads",
-        "env_steps",
-        "seconds",
-        "env_steps_per_sec",
-        "robot_steps_per_sec",
-    ] {
-        assert!(l.get(key).is_some(), "missing {key} in {l}");
-    }
+    assert_keys(
+        l,
+        &[
+            "scenario",
+            "threads",
+            "env_steps",
+            "seconds",
+            "env_steps_per_sec",
+            "robot_steps_per_sec",
+        ],
+    );
     assert!(l["env_steps"].as_u64().unwrap() >= 200);
 }
 

@@ -46,7 +46,9 @@ impl BatchEnv {
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
-                    .map_err(|e| SimError::Scenario(format!("cannot start {threads} threads: {e}")))?,
+                    .map_err(|e| {
+                        SimError::Scenario(format!("cannot start {threads} threads: {e}"))
+                    })?,
             )
         };
         let envs = (0..b)
@@ -93,10 +95,18 @@ impl BatchEnv {
             )));
         }
         let envs = &mut self.envs;
-        let reset = || envs.par_iter_mut().zip(seeds).try_for_each(|(env, &s)| env.reset(s).map(|_| ()));
+        let reset = || {
+            envs.par_iter_mut()
+                .zip(seeds)
+                .try_for_each(|(env, &s)| env.reset(s).map(|_| ()))
+        };
         match &self.pool {
             Some(pool) => pool.install(reset),
-            None => self.envs.iter_mut().zip(seeds).try_for_each(|(env, &s)| env.reset(s).map(|_| ())),
+            None => self
+                .envs
+                .iter_mut()
+                .zip(seeds)
+                .try_for_each(|(env, &s)| env.reset(s).map(|_| ())),
         }
     }
 
@@ -128,15 +138,16 @@ impl BatchEnv {
         let envs = &mut self.envs;
         let outputs = &mut self.outputs;
         let episodes = &mut self.episodes;
-        let step_one = |(k, ((env, out), episode)): (usize, ((&mut Env, &mut StepOutput), &mut u64))| {
-            let d: &[Option<MacroAction>] = decisions.get(k).map_or(&[], |v| v.as_slice());
-            env.step_into(d, out)?;
-            if let (true, Some(base)) = (out.done, auto) {
-                *episode += 1;
-                env.reset(episode_seed(base, k as u64, *episode))?;
-            }
-            Ok::<(), SimError>(())
-        };
+        let step_one =
+            |(k, ((env, out), episode)): (usize, ((&mut Env, &mut StepOutput), &mut u64))| {
+                let d: &[Option<MacroAction>] = decisions.get(k).map_or(&[], |v| v.as_slice());
+                env.step_into(d, out)?;
+                if let (true, Some(base)) = (out.done, auto) {
+                    *episode += 1;
+                    env.reset(episode_seed(base, k as u64, *episode))?;
+                }
+                Ok::<(), SimError>(())
+            };
         match &self.pool {
             Some(pool) => pool.install(|| {
                 envs.par_iter_mut()

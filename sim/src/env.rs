@@ -511,13 +511,14 @@ impl Env {
         }));
         self.fill_observation(obs);
 
+        let launch_pairs: Vec<(usize, usize)> =
+            launches.iter().map(|l| (l.shooter, l.target)).collect();
         if let Some(rec) = self.recording.as_mut() {
             let as_u32 = |&(a, b): &(usize, usize)| [a as u32, b as u32];
-            let ls: Vec<(usize, usize)> = launches.iter().map(|l| (l.shooter, l.target)).collect();
             rec.frames.push(Frame::capture(
                 &self.world,
                 self.step,
-                ls.iter().map(as_u32).collect(),
+                launch_pairs.iter().map(as_u32).collect(),
                 hit_list.iter().map(as_u32).collect(),
             ));
             rec.outcome = outcome;
@@ -532,7 +533,7 @@ impl Env {
         out.done = done;
         out.outcome = outcome;
         out.info = StepInfo {
-            launches: launches.iter().map(|l| (l.shooter, l.target)).collect(),
+            launches: launch_pairs,
             hits: hit_list,
             killed,
             collisions,

@@ -91,7 +91,8 @@ impl Walls {
         let mut blocked = false;
         self.bvh.traverse(|node| {
             let node_box = node.aabb();
-            if !node_box.intersects(&seg_box) || node_box.cast_local_ray(&ray, 1.0, true).is_none() {
+            if !node_box.intersects(&seg_box) || node_box.cast_local_ray(&ray, 1.0, true).is_none()
+            {
                 return TraversalAction::Prune;
             }
             if let Some(leaf) = node.leaf_data() {

@@ -85,9 +85,14 @@ pub fn avail(sight: Sight) -> [bool; N_MACRO] {
     MacroAction::ALL.map(|a| !ends(a, sight))
 }
 
-/// The seen enemy with the lowest vitality, ties broken by distance (then index).
-pub fn chase_target(world: &World, i: usize) -> Option<usize> {
-    world.seen_enemies(i).min_by(|&a, &b| {
+/// Among `candidates`, the robot with the lowest vitality, ties broken by distance
+/// from robot i (then by index).
+fn weakest_nearest(
+    world: &World,
+    i: usize,
+    candidates: impl Iterator<Item = usize>,
+) -> Option<usize> {
+    candidates.min_by(|&a, &b| {
         let (ra, rb) = (&world.robots[a], &world.robots[b]);
         ra.vitality
             .cmp(&rb.vitality)
@@ -95,17 +100,18 @@ pub fn chase_target(world: &World, i: usize) -> Option<usize> {
     })
 }
 
+/// The seen enemy with the lowest vitality, ties broken by distance.
+pub fn chase_target(world: &World, i: usize) -> Option<usize> {
+    weakest_nearest(world, i, world.seen_enemies(i))
+}
+
 /// The seen engaged ally with the lowest vitality, ties broken by distance.
 pub fn support_target(world: &World, i: usize) -> Option<usize> {
-    world
-        .seen_allies(i)
-        .filter(|&j| world.robots[j].engaged)
-        .min_by(|&a, &b| {
-            let (ra, rb) = (&world.robots[a], &world.robots[b]);
-            ra.vitality
-                .cmp(&rb.vitality)
-                .then(world.dist(i, a).total_cmp(&world.dist(i, b)))
-        })
+    weakest_nearest(
+        world,
+        i,
+        world.seen_allies(i).filter(|&j| world.robots[j].engaged),
+    )
 }
 
 /// The escape subgoal: p_i plus the look-ahead along the proximity-weighted sum of unit
