@@ -145,6 +145,9 @@ pub struct ExpertConfig {
     /// While reloading, escape only from opponents within this range (m); farther
     /// ones are handled by the loaded rules. `rho_o` or more: escape from any seen one.
     pub reload_escape_range: f32,
+    /// While reloading, escape only when at least this many opponents are within the
+    /// escape range (1: from any one).
+    pub reload_escape_min_seen: u32,
     /// The chased opponent c minimises distance + weight x vitality (m per vitality
     /// point): 0 picks the nearest; larger values focus fire on weakened robots.
     pub target_vitality_weight: f32,
@@ -167,6 +170,12 @@ pub struct PlannerConfig {
     pub robot_gain: f32,
     /// Within this distance of the subgoal the robot slows down (m).
     pub slow_radius: f32,
+    /// Route around walls through waypoints when the subgoal is out of sight.
+    pub route: bool,
+    /// Distance of the waypoints from the wall corners, along both axes (m).
+    pub waypoint_offset: f32,
+    /// A waypoint nearer than this counts as reached (m).
+    pub waypoint_reach: f32,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -359,6 +368,20 @@ impl Validate for GameConfig {
         )?;
         check_range("planner.robot_gain", pl.robot_gain, 0.0, 1000.0, false)?;
         check_range("planner.slow_radius", pl.slow_radius, 0.0, 1000.0, false)?;
+        check_range(
+            "planner.waypoint_offset",
+            pl.waypoint_offset,
+            0.0,
+            100.0,
+            true,
+        )?;
+        check_range(
+            "planner.waypoint_reach",
+            pl.waypoint_reach,
+            0.0,
+            100.0,
+            false,
+        )?;
         let rw = &self.reward;
         check_range("reward.scale", rw.scale, -1e6, 1e6, false)?;
         check_range("reward.kill_bonus", rw.kill_bonus, -1e6, 1e6, false)?;

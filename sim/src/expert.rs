@@ -60,17 +60,20 @@ pub fn decide(world: &World, i: usize, groups: &[Point2<f32>]) -> (MacroAction, 
     let nearest_enemy = world
         .seen_enemies(i)
         .min_by(|&a, &b| score(a).total_cmp(&score(b)));
-    // 1. Reloading: escape from the seen opponents (those within the escape range), or
-    //    keep the last subgoal when none is seen.
+    // 1. Reloading: escape from the seen opponents when at least `min_seen` of them are
+    //    within the escape range; keep the last subgoal when none is seen.
     if me.reload > 0 {
-        let range = world.cfg().expert.reload_escape_range;
-        match nearest_enemy {
-            None => return (me.macro_action, me.subgoal),
-            Some(c) if world.dist(i, c) <= range => {
-                let q = escape_subgoal(world, i).unwrap_or(me.subgoal);
-                return (MacroAction::Escape, q);
-            }
-            Some(_) => {}
+        let cfg = &world.cfg().expert;
+        let close = world
+            .seen_enemies(i)
+            .filter(|&j| world.dist(i, j) <= cfg.reload_escape_range)
+            .count();
+        if nearest_enemy.is_none() {
+            return (me.macro_action, me.subgoal);
+        }
+        if close >= cfg.reload_escape_min_seen as usize {
+            let q = escape_subgoal(world, i).unwrap_or(me.subgoal);
+            return (MacroAction::Escape, q);
         }
     }
     // 2. An opponent is seen (loaded, or reloading with none close): chase the nearest

@@ -74,6 +74,11 @@ impl Walls {
         self.half
     }
 
+    /// The map's wall pieces as placed cuboids (without the border).
+    pub fn map_shapes(&self) -> &[(Isometry2<f32>, Cuboid)] {
+        &self.shapes[..self.map_walls]
+    }
+
     /// Number of wall pieces of the map (without the border).
     pub fn map_wall_count(&self) -> usize {
         self.map_walls

@@ -9,7 +9,7 @@
 //! - [`config`]: every number of the game, layered TOML profiles (`paper`, `seed`).
 //! - [`map`], [`geometry`]: maps and their walls as parry2d shapes in a BVH.
 //! - [`dynamics`], [`perception`], [`combat`]: the rules of eqs. 1-10, 7-8 and 26.
-//! - [`macro_action`], [`expert`], [`planner`]: the high and low levels.
+//! - [`macro_action`], [`expert`], [`planner`], [`route`]: the high and low levels.
 //! - [`env`], [`batch`]: the env contract for learning, single and batched.
 //! - [`record`], [`rollout`]: recordings, and episodes with built-in blue players.
 
@@ -28,6 +28,7 @@ pub mod perception;
 pub mod planner;
 pub mod record;
 pub mod rollout;
+pub mod route;
 pub mod spawn;
 pub mod state;
 

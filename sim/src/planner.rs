@@ -16,7 +16,17 @@ pub fn plan(world: &World, i: usize, goal: Point2<f32>) -> Command {
     let pc = &cfg.planner;
     let r = cfg.robot.radius;
     let me = &world.robots[i];
-    let to_goal = goal - me.p;
+    let target = match &world.scenario.roadmap {
+        Some(roadmap) => roadmap.next_target(world.walls(), me.p, goal, pc.waypoint_reach),
+        None => goal,
+    };
+    // Slow down near the subgoal only, not at the waypoints on the way.
+    let slow_dist = if target == goal {
+        (goal - me.p).norm()
+    } else {
+        f32::INFINITY
+    };
+    let to_goal = target - me.p;
     let dist = to_goal.norm();
     let mut dir = if dist > 1e-6 {
         to_goal / dist
@@ -76,7 +86,7 @@ pub fn plan(world: &World, i: usize, goal: Point2<f32>) -> Command {
     let heading_err = wrap_angle(desired - me.phi);
     let omega_bar = pc.heading_gain * err;
     let near = if pc.slow_radius > 0.0 {
-        (dist / pc.slow_radius).min(1.0)
+        (slow_dist / pc.slow_radius).min(1.0)
     } else {
         1.0
     };

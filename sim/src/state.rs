@@ -104,6 +104,8 @@ pub struct Scenario {
     pub cfg: GameConfig,
     pub map: Map,
     pub walls: Walls,
+    /// Waypoint routes around the walls for the planner (None when `planner.route` is off).
+    pub roadmap: Option<crate::route::Roadmap>,
     /// Robots per team.
     pub n: usize,
 }
@@ -127,11 +129,15 @@ impl Scenario {
         };
         let walls = Walls::new(&map);
         crate::spawn::check_free_space(&map, &walls, cfg.robot.radius)?;
+        let roadmap = cfg.planner.route.then(|| {
+            crate::route::Roadmap::new(&walls, cfg.robot.radius, cfg.planner.waypoint_offset)
+        });
         Ok(Arc::new(Scenario {
             name: name.to_string(),
             cfg,
             map,
             walls,
+            roadmap,
             n,
         }))
     }
