@@ -3,6 +3,7 @@
 use crate::error::CliError;
 use crate::sim::ScenarioArgs;
 use clap::{Args, Subcommand};
+use rand::SeedableRng;
 use serde_json::json;
 use std::time::Instant;
 use swarm_sim::{BatchEnv, Control, EnvOptions};
@@ -11,6 +12,26 @@ use swarm_sim::{BatchEnv, Control, EnvOptions};
 pub enum BenchCommand {
     /// Env steps per second: expert against expert, every part of the step on.
     Sim(BenchSimArgs),
+    /// Milliseconds of one train step and of one acting pass, at the default batch.
+    Train(BenchTrainArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct BenchTrainArgs {
+    #[arg(long, default_value = "ours")]
+    pub method: String,
+    #[arg(long, default_value = "v12")]
+    pub scenario: String,
+    /// Timed train steps (after one warm-up step).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub steps: u64,
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+    /// Override `key=value` of the game or learning config.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -36,7 +57,59 @@ pub struct BenchSimArgs {
 pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
     match cmd {
         BenchCommand::Sim(args) => bench_sim(args),
+        BenchCommand::Train(args) => bench_train(args),
     }
+}
+
+/// Fills a replay buffer with episodes played by the untrained policy, then times
+/// train steps at the configured batch and one acting pass for all N agents.
+fn bench_train(args: BenchTrainArgs) -> Result<(), CliError> {
+    let dev = swarm_learn::trainer::device(&args.device)?;
+    let spec = swarm_learn::RunSpec::new(&args.method, &args.scenario, "paper", 0, &args.set)?;
+    let mut trainer = swarm_learn::Trainer::new(spec, &dev)?;
+    let t = trainer.spec.learn.train.clone();
+    trainer.spec.learn.train.updates_per_episode = 0;
+    for _ in 0..2 {
+        trainer.train_episode()?;
+    }
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    let batch = trainer
+        .buffer
+        .sample(t.batch, t.seq_len, &mut rng)
+        .expect("the buffer has episodes");
+    trainer.learner.train_step(&batch);
+    let started = Instant::now();
+    for _ in 0..args.steps {
+        trainer.learner.train_step(&batch);
+    }
+    let train_ms = started.elapsed().as_secs_f64() * 1000.0 / args.steps as f64;
+    // Acting: one forward pass for all N agents of a decision point.
+    let n = trainer.scenario.n;
+    let policy =
+        swarm_learn::policy::Policy::new(&trainer.learner.nets.actor, trainer.scenario.rows());
+    let obs = trainer.env.reset(3)?;
+    let h = vec![0.0f32; n * policy.hidden_size()];
+    policy.forward(&h, &obs.obs);
+    let reps = 20;
+    let started = Instant::now();
+    for _ in 0..reps {
+        std::hint::black_box(policy.forward(&h, &obs.obs));
+    }
+    let act_ms = started.elapsed().as_secs_f64() * 1000.0 / reps as f64;
+    let params = trainer.learner.params();
+    if args.json {
+        println!(
+            "{}",
+            json!({"train_step_ms": train_ms, "act_ms": act_ms, "params": params,
+                   "batch": t.batch, "seq_len": t.seq_len, "agents": n})
+        );
+    } else {
+        println!(
+            "{} {}: train step {train_ms:.1} ms (batch {} x {} decision points x {n} agents), acting {act_ms:.2} ms for {n} agents, {params} parameters",
+            args.method, args.scenario, t.batch, t.seq_len
+        );
+    }
+    Ok(())
 }
 
 fn bench_sim(args: BenchSimArgs) -> Result<(), CliError> {

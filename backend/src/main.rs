@@ -6,6 +6,7 @@
 mod bench;
 mod error;
 mod sim;
+mod train;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -25,6 +26,10 @@ struct Cli {
 enum Command {
     /// Play episodes of the game with a built-in blue team (expert or random) against the red expert.
     Sim(sim::SimArgs),
+    /// Train a method (Transformer QMIX with ESS: `ours`) against the red expert.
+    Train(train::TrainArgs),
+    /// Evaluate a checkpoint's greedy policy (paper Table II protocol).
+    Eval(train::EvalArgs),
     /// Benchmarks of the hot paths.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -48,15 +53,32 @@ fn main() -> ExitCode {
                     ExitCode::SUCCESS
                 };
             }
-            // One line: clap's first line names the flag and the problem.
+            // One line: clap's first line names the problem; when it ends with a colon,
+            // the indented lines after it name the flags (missing arguments), so they are
+            // folded in.
             let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("error: invalid arguments");
+            let mut lines = text.lines();
+            let mut first = lines
+                .next()
+                .unwrap_or("error: invalid arguments")
+                .trim_end()
+                .to_string();
+            if first.ends_with(':') {
+                let names: Vec<&str> = lines
+                    .take_while(|l| l.starts_with(' '))
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .collect();
+                first = format!("{first} {}", names.join(", "));
+            }
             eprintln!("{first} (see --help)");
             return ExitCode::from(2);
         }
     };
     let result = match cli.command {
         Command::Sim(args) => sim::run(args),
+        Command::Train(args) => train::run_train(args),
+        Command::Eval(args) => train::run_eval(args),
         Command::Bench(cmd) => bench::run(cmd),
     };
     match result {

@@ -206,3 +206,161 @@ fn help_works_on_every_subcommand() {
         assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
     }
 }
+
+const TINY: &[&str] = &[
+    "--set",
+    "network.d=16",
+    "--set",
+    "network.ff=32",
+    "--set",
+    "network.heads=2",
+    "--set",
+    "train.batch=2",
+    "--set",
+    "train.seq_len=3",
+    "--set",
+    "train.updates_per_episode=1",
+    "--set",
+    "world.episode_steps=40",
+];
+
+#[test]
+fn train_writes_a_run_folder_resumes_and_evaluates() {
+    let dir = std::env::temp_dir().join(format!("swarm-cli-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    let mut args = vec![
+        "train",
+        "--method",
+        "ours",
+        "--scenario",
+        "v2",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        d,
+        "--json",
+    ];
+    args.extend_from_slice(TINY);
+    let out = swarm(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 3);
+    for l in &lines[..2] {
+        assert_keys(
+            l,
+            &[
+                "episode",
+                "return",
+                "outcome",
+                "epsilon",
+                "loss",
+                "decisions",
+                "seconds",
+            ],
+        );
+    }
+    assert_keys(&lines[2]["summary"], &["episodes", "seconds", "checkpoint"]);
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "checkpoint/spec.json",
+        "checkpoint/nets.bpk",
+        "checkpoint/optim.bin",
+    ] {
+        assert!(dir.join(f).exists(), "missing {f}");
+    }
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "header and two episodes");
+    // Resume to four episodes: the counters continue.
+    let out = swarm(&["train", "--resume", d, "--episodes", "4", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines[0]["episode"], 2);
+    assert_eq!(lines[2]["summary"]["episodes"], 4);
+    // Evaluation prints the Table II fields.
+    let out = swarm(&[
+        "eval",
+        "--checkpoint",
+        d,
+        "--episodes",
+        "2",
+        "--batches",
+        "2",
+        "--seed",
+        "1",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_keys(
+        &json_lines(&out)[0],
+        &[
+            "win_rate_mean",
+            "win_rate_std",
+            "return_mean",
+            "return_std",
+            "draw_rate",
+            "loss_rate",
+            "kills_mean",
+            "deaths_mean",
+        ],
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn bench_train_prints_the_documented_fields() {
+    let mut args = vec![
+        "bench",
+        "train",
+        "--method",
+        "ours",
+        "--scenario",
+        "v2",
+        "--steps",
+        "1",
+        "--json",
+    ];
+    args.extend_from_slice(TINY);
+    let out = swarm(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_keys(&json_lines(&out)[0], &["train_step_ms", "act_ms", "params"]);
+}
+
+#[test]
+fn bad_training_input_exits_with_2_and_one_line() {
+    let tmp = std::env::temp_dir().join(format!("swarm-cli-bad-{}", std::process::id()));
+    let t = tmp.to_str().unwrap();
+    assert_input_error(
+        &["train", "--method", "qmix9", "--out", t],
+        "unknown method `qmix9`",
+    );
+    assert_input_error(
+        &["train", "--out", t, "--set", "train.lr=-1"],
+        "`train.lr` = -1 is out of range",
+    );
+    assert_input_error(
+        &["train", "--out", t, "--set", "network.heads=5"],
+        "network.heads",
+    );
+    assert_input_error(
+        &["train", "--out", t, "--set", "train.nope=1"],
+        "unknown config key `train.nope`",
+    );
+    assert_input_error(
+        &["train", "--out", t, "--device", "tpu"],
+        "unknown device `tpu`",
+    );
+    assert_input_error(&["train"], "--out");
+    assert_input_error(
+        &["train", "--resume", "/no/such/run"],
+        "not a checkpoint folder",
+    );
+    assert_input_error(
+        &["eval", "--checkpoint", "/no/such/run"],
+        "not a checkpoint folder",
+    );
+    std::fs::remove_dir_all(tmp).ok();
+}

@@ -1,1 +1,28 @@
-//! placeholder
+//! # swarm-learn: Transformer QMIX with the experience selection scheme
+//!
+//! Learning for Swarm Arena, on the game of `swarm-sim` (and never on HTTP):
+//!
+//! - [`config`]: the component table of learning.md (timing, experience, actor,
+//!   mixer) and the presets as its rows; training defaults as TOML.
+//! - [`nets`]: the Transformer actor and mixer (burn, flex CPU backend or wgpu).
+//! - [`ess`], [`buffer`]: decision points of event-driven episodes, sequence sampling.
+//! - [`learner`]: double-Q QMIX targets with gamma^tau, the per-agent loss, Adam with
+//!   global-norm clipping, target updates.
+//! - [`policy`], [`episode`], [`trainer`]: batched epsilon-greedy acting and the loop.
+//! - [`checkpoint`], [`eval`]: resume exactly; the paper's Table II protocol.
+
+pub mod buffer;
+pub mod checkpoint;
+pub mod config;
+pub mod episode;
+pub mod error;
+pub mod ess;
+pub mod eval;
+pub mod learner;
+pub mod nets;
+pub mod policy;
+pub mod trainer;
+
+pub use config::LearnConfig;
+pub use error::LearnError;
+pub use trainer::{EpisodeMetrics, RunSpec, Trainer};

@@ -1,0 +1,56 @@
+//! The Transformer actor, shared by all blue agents (paper eqs. 18-20).
+//!
+//! Tokens [h_{k-1}, E z_1, ..., E z_I]: the recurrent hidden token, then one token per
+//! observation row through the shared embedding E (so the layer does not depend on N).
+//! Rows the agent does not see are masked out of the attention; the output at token 0
+//! is the new hidden state h_k, and Q(tau, .) = h_k W_u.
+
+use crate::config::NetworkConfig;
+use burn::nn::transformer::{TransformerEncoder, TransformerEncoderInput};
+use burn::nn::{Linear, LinearConfig};
+use burn::prelude::*;
+use swarm_sim::N_MACRO;
+
+/// Observation features that flag a seen row (is_self, is_ally, is_enemy).
+pub const FLAG_FEATURES: std::ops::Range<usize> = 5..8;
+
+#[derive(Module, Debug)]
+pub struct TransformerActor {
+    /// E: one observation row to one token.
+    pub embed: Linear,
+    pub encoder: TransformerEncoder,
+    /// W_u: hidden state to one Q per macro-action.
+    pub q_head: Linear,
+}
+
+impl TransformerActor {
+    pub fn new(cfg: &NetworkConfig, n_features: usize, device: &Device) -> Self {
+        TransformerActor {
+            embed: LinearConfig::new(n_features, cfg.d).init(device),
+            encoder: super::encoder(cfg, device),
+            q_head: LinearConfig::new(cfg.d, N_MACRO).init(device),
+        }
+    }
+
+    /// One decision step for a batch of B agent-samples: `h` [B, d], `obs` [B, I, n_f].
+    /// Returns the new hidden state [B, d] and the Q-values [B, 4].
+    pub fn forward(&self, h: Tensor<2>, obs: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
+        let [b, _rows, _] = obs.dims();
+        // A row is seen when one of its flags is set; unseen rows are all zero.
+        let flags = obs
+            .clone()
+            .narrow(2, FLAG_FEATURES.start, FLAG_FEATURES.len())
+            .sum_dim(2);
+        let unseen = flags.squeeze_dim::<2>(2).lower_equal_elem(0.0);
+        let hidden_pad =
+            Tensor::<2, Bool>::from_data(TensorData::new(vec![false; b], [b, 1]), &obs.device());
+        let pad = Tensor::cat(vec![hidden_pad, unseen], 1);
+        let tokens = Tensor::cat(vec![h.unsqueeze_dim::<3>(1), self.embed.forward(obs)], 1);
+        let out = self
+            .encoder
+            .forward(TransformerEncoderInput::new(tokens).mask_pad(pad));
+        let h_new = out.narrow(1, 0, 1).squeeze_dim::<2>(1);
+        let q = self.q_head.forward(h_new.clone());
+        (h_new, q)
+    }
+}

@@ -1,0 +1,272 @@
+//! The training loop, readable in one sitting:
+//!
+//! ```text
+//! for each episode:
+//!     epsilon <- linear schedule over the first `eps_anneal` of the episodes
+//!     play one episode with the current actor (batched epsilon-greedy acting),
+//!         collecting its ESS decision points
+//!     push the episode into the replay buffer
+//!     `updates_per_episode` times: sample B sequences, one QMIX train step
+//! ```
+//!
+//! A training instance keeps one layout for all its episodes (`fixed_layout`). Every
+//! random choice comes from the run seed, so one seed fixes the run.
+
+use crate::buffer::ReplayBuffer;
+use crate::checkpoint;
+use crate::config::{LearnConfig, Timing};
+use crate::episode::{play, EpisodeResult};
+use crate::error::LearnError;
+use crate::learner::Learner;
+use crate::policy::Policy;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use std::time::Instant;
+use swarm_sim::batch::episode_seed;
+use swarm_sim::config::Timing as GameTiming;
+use swarm_sim::perception::STATE_FEATURES;
+use swarm_sim::{Control, Env, EnvOptions, GameConfig, Layout, Map, Scenario};
+
+/// Everything that defines a run, resolved.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    pub method: String,
+    pub scenario: String,
+    pub n: usize,
+    pub seed: u64,
+    pub game: GameConfig,
+    pub map: Map,
+    pub learn: LearnConfig,
+}
+
+impl RunSpec {
+    /// Resolves a method preset on a scenario; `overrides` go to the game config or
+    /// the learning config by their first key (`train.lr=...`, `combat.rho_a=...`).
+    pub fn new(
+        method: &str,
+        scenario: &str,
+        profile: &str,
+        seed: u64,
+        overrides: &[String],
+    ) -> Result<Self, LearnError> {
+        let learn_sections = ["method", "network", "train"];
+        let (learn_set, game_set): (Vec<String>, Vec<String>) =
+            overrides.iter().cloned().partition(|o| {
+                learn_sections
+                    .iter()
+                    .any(|s| o.starts_with(&format!("{s}.")) || o.starts_with(&format!("{s}=")))
+            });
+        let learn = LearnConfig::load(method, &learn_set)?;
+        let mut game_set = game_set;
+        // The method's decision timing is the game's macro-action timing.
+        let timing = match learn.method.timing {
+            Timing::Event => "event",
+            Timing::Sync => "sync",
+        };
+        game_set.insert(0, format!("macro_actions.timing={timing}"));
+        let sc = swarm_sim::scenario_from(scenario, profile, None, &game_set)?;
+        Ok(RunSpec {
+            method: method.to_string(),
+            scenario: scenario.to_string(),
+            n: sc.n,
+            seed,
+            game: sc.cfg.clone(),
+            map: sc.map.clone(),
+            learn,
+        })
+    }
+
+    pub fn scenario(&self) -> Result<Arc<Scenario>, LearnError> {
+        Ok(Scenario::new(
+            &self.scenario,
+            self.game.clone(),
+            Some(self.map.clone()),
+            self.n,
+        )?)
+    }
+}
+
+/// One training episode's metrics (a row of `metrics.csv`, a `--json` line).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeMetrics {
+    pub episode: u64,
+    #[serde(rename = "return")]
+    pub ret: f32,
+    pub outcome: String,
+    pub epsilon: f32,
+    /// Mean loss of this episode's updates (None before the first update).
+    pub loss: Option<f32>,
+    pub decisions: u64,
+    pub seconds: f64,
+}
+
+/// Counters and random state that a checkpoint must hold to resume exactly.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Progress {
+    /// Episodes completed.
+    pub episode: u64,
+    pub env_steps: u64,
+    pub epsilon: f32,
+    pub layout: Option<Layout>,
+    pub rng: ChaCha8Rng,
+    /// Seconds of training so far (all sessions).
+    pub seconds: f64,
+}
+
+pub struct Trainer {
+    pub spec: RunSpec,
+    pub scenario: Arc<Scenario>,
+    pub env: Env,
+    pub learner: Learner,
+    pub buffer: ReplayBuffer,
+    pub progress: Progress,
+}
+
+/// The device the networks run on: the flex CPU backend, or wgpu when built with it.
+pub fn device(name: &str) -> Result<burn::prelude::Device, LearnError> {
+    match name {
+        "cpu" | "flex" => Ok(burn::prelude::Device::flex()),
+        #[cfg(feature = "wgpu")]
+        "wgpu" | "gpu" => Ok(burn::prelude::Device::wgpu(Default::default())),
+        other => Err(LearnError::Config(swarm_sim::ConfigError::Invalid {
+            key: "device".into(),
+            message: format!(
+                "unknown device `{other}`: use cpu{}",
+                if cfg!(feature = "wgpu") {
+                    " or wgpu"
+                } else {
+                    " (build with --features wgpu for a GPU)"
+                }
+            ),
+        })),
+    }
+}
+
+impl Trainer {
+    pub fn new(spec: RunSpec, device: &burn::prelude::Device) -> Result<Self, LearnError> {
+        let scenario = spec.scenario()?;
+        if scenario.cfg.macro_actions.timing == GameTiming::Sync
+            && spec.learn.method.timing == Timing::Event
+        {
+            return Err(LearnError::Config(swarm_sim::ConfigError::Invalid {
+                key: "macro_actions.timing".into(),
+                message: "the method's timing is `event`".into(),
+            }));
+        }
+        let env = Env::new(
+            scenario.clone(),
+            EnvOptions {
+                blue: Control::Agents,
+                red: spec.learn.train.opponent.control(),
+                record: false,
+            },
+        )?;
+        device.seed(spec.seed);
+        let nf = env.obs_features();
+        let learner = Learner::new(spec.learn.clone(), nf, STATE_FEATURES, device);
+        let layout = if spec.learn.train.fixed_layout {
+            Some(swarm_sim::env::draw_layout(&scenario, spec.seed)?)
+        } else {
+            None
+        };
+        let progress = Progress {
+            episode: 0,
+            env_steps: 0,
+            epsilon: spec.learn.train.eps_start,
+            layout,
+            rng: ChaCha8Rng::seed_from_u64(spec.seed ^ 0x7EA4_0000_0000_0001),
+            seconds: 0.0,
+        };
+        Ok(Trainer {
+            buffer: ReplayBuffer::new(spec.learn.train.buffer_episodes),
+            spec,
+            scenario,
+            env,
+            learner,
+            progress,
+        })
+    }
+
+    /// Resumes from a checkpoint folder.
+    pub fn resume(
+        dir: &std::path::Path,
+        device: &burn::prelude::Device,
+    ) -> Result<Self, LearnError> {
+        checkpoint::load(dir, device)
+    }
+
+    pub fn save(&self, dir: &std::path::Path) -> Result<(), LearnError> {
+        checkpoint::save(self, dir)
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.progress.episode >= self.spec.learn.train.episodes
+    }
+
+    /// Epsilon for an episode: linear from eps_start to eps_end over the first
+    /// `eps_anneal` share of the episodes, constant within an episode.
+    pub fn epsilon_for(&self, episode: u64) -> f32 {
+        let t = &self.spec.learn.train;
+        let span = (t.eps_anneal as f64 * t.episodes as f64).max(1.0);
+        let frac = (episode as f64 / span).min(1.0) as f32;
+        t.eps_start + (t.eps_end - t.eps_start) * frac
+    }
+
+    /// Plays one episode, stores it, and runs the episode's updates.
+    pub fn train_episode(&mut self) -> Result<EpisodeMetrics, LearnError> {
+        let started = Instant::now();
+        let e = self.progress.episode;
+        let eps = self.epsilon_for(e);
+        self.progress.epsilon = eps;
+        let policy = Policy::new(&self.learner.nets.actor, self.scenario.rows());
+        let seed = episode_seed(self.spec.seed, 0, e);
+        let (result, episode) = play(
+            &mut self.env,
+            &policy,
+            self.progress.layout.as_ref(),
+            seed,
+            eps,
+            &mut self.progress.rng,
+            true,
+        )?;
+        if let Some(ep) = episode {
+            self.buffer.push(ep);
+        }
+        let t = &self.spec.learn.train;
+        let mut losses = Vec::new();
+        for _ in 0..t.updates_per_episode {
+            let Some(batch) = self
+                .buffer
+                .sample(t.batch, t.seq_len, &mut self.progress.rng)
+            else {
+                break;
+            };
+            losses.push(self.learner.train_step(&batch).loss);
+        }
+        self.progress.episode += 1;
+        self.progress.env_steps += u64::from(result.steps);
+        let seconds = started.elapsed().as_secs_f64();
+        self.progress.seconds += seconds;
+        Ok(metrics(e, &result, eps, &losses, seconds))
+    }
+}
+
+fn metrics(
+    episode: u64,
+    r: &EpisodeResult,
+    eps: f32,
+    losses: &[f32],
+    seconds: f64,
+) -> EpisodeMetrics {
+    EpisodeMetrics {
+        episode,
+        ret: r.ret,
+        outcome: r.outcome.name().to_string(),
+        epsilon: eps,
+        loss: (!losses.is_empty()).then(|| losses.iter().sum::<f32>() / losses.len() as f32),
+        decisions: r.decisions,
+        seconds,
+    }
+}

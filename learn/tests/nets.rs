@@ -1,0 +1,119 @@
+//! The networks' contracts: a monotone mixer, masked unseen rows, and a parameter
+//! count that does not depend on N.
+
+use burn::prelude::*;
+use burn::tensor::Distribution;
+use swarm_learn::config::LearnConfig;
+use swarm_learn::learner::Nets;
+use swarm_learn::nets::actor::TransformerActor;
+use swarm_learn::nets::mixer::TransformerMixer;
+
+fn cfg() -> LearnConfig {
+    LearnConfig::load("ours", &[]).unwrap()
+}
+
+#[test]
+fn q_tot_is_monotone_in_every_agent_q() {
+    let device = Device::flex().autodiff();
+    device.seed(3);
+    let c = cfg();
+    let mixer = TransformerMixer::new(&c.network, 5, &device);
+    let (b, n, d, rows) = (16, 6, c.network.d, 12);
+    for trial in 0..5 {
+        let scale = 1.0 + trial as f64 * 3.0;
+        let q = Tensor::<2>::random([b, n], Distribution::Uniform(-scale, scale), &device)
+            .require_grad();
+        let h = Tensor::<3>::random([b, n, d], Distribution::Normal(0.0, 1.0), &device);
+        let hyper = Tensor::<3>::random([b, 3, d], Distribution::Normal(0.0, 1.0), &device);
+        let s = Tensor::<3>::random([b, rows, 5], Distribution::Uniform(-1.0, 1.0), &device);
+        let (q_tot, _) = mixer.forward(q.clone(), h, hyper, s);
+        let grads = q_tot.sum().backward();
+        let g = q
+            .grad(&grads)
+            .unwrap()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert_eq!(g.len(), b * n);
+        assert!(
+            g.iter().all(|v| *v >= 0.0),
+            "dQ_tot/dQ_i < 0 in trial {trial}: {:?}",
+            g.iter().cloned().fold(f32::MAX, f32::min)
+        );
+        assert!(g.iter().any(|v| *v > 0.0), "the mixer uses the agents' Q");
+    }
+}
+
+#[test]
+fn unseen_rows_do_not_change_the_actor_output() {
+    let device = Device::flex();
+    device.seed(5);
+    let c = cfg();
+    let actor = TransformerActor::new(&c.network, 8, &device);
+    let (b, rows, nf) = (4, 8, 8);
+    // Rows 0..4 seen (a flag set), rows 4..8 unseen: flags zero.
+    let mut base = vec![0.0f32; b * rows * nf];
+    let mut noisy = base.clone();
+    for s in 0..b {
+        for r in 0..rows {
+            let row = &mut base[(s * rows + r) * nf..(s * rows + r + 1) * nf];
+            if r < 4 {
+                for (k, v) in row.iter_mut().enumerate().take(5) {
+                    *v = 0.1 * (s + r + k) as f32;
+                }
+                row[if r == 0 { 5 } else { 7 }] = 1.0;
+            }
+        }
+    }
+    noisy.copy_from_slice(&base);
+    for s in 0..b {
+        for r in 4..rows {
+            for k in 0..5 {
+                noisy[(s * rows + r) * nf + k] = 7.0 * (k as f32 - 2.0) + s as f32;
+            }
+        }
+    }
+    let h = Tensor::<2>::random([b, c.network.d], Distribution::Normal(0.0, 1.0), &device);
+    let run = |o: &[f32]| {
+        let obs = Tensor::<3>::from_data(TensorData::new(o.to_vec(), [b, rows, nf]), &device);
+        let (h2, q) = actor.forward(h.clone(), obs);
+        (
+            h2.into_data().try_to_vec::<f32>().unwrap(),
+            q.into_data().try_to_vec::<f32>().unwrap(),
+        )
+    };
+    let (h_a, q_a) = run(&base);
+    let (h_b, q_b) = run(&noisy);
+    let diff = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max)
+    };
+    assert!(
+        diff(&h_a, &h_b) < 1e-5 && diff(&q_a, &q_b) < 1e-5,
+        "unseen rows leaked: {} {}",
+        diff(&h_a, &h_b),
+        diff(&q_a, &q_b)
+    );
+    // A seen row does change it.
+    let mut seen_change = base.clone();
+    seen_change[nf] += 1.0;
+    let (h_c, _) = run(&seen_change);
+    assert!(diff(&h_a, &h_c) > 1e-4);
+}
+
+#[test]
+fn the_parameter_count_is_the_same_at_v4_and_v12() {
+    let device = Device::flex().autodiff();
+    let c = cfg();
+    let count = |_n: usize| Nets::new(&c, 8, 5, &device).num_params();
+    // The shapes depend only on n_f, the state features and d, never on N.
+    assert_eq!(count(4), count(12));
+    let spec4 = swarm_learn::RunSpec::new("ours", "v4", "paper", 0, &[]).unwrap();
+    let spec12 = swarm_learn::RunSpec::new("ours", "v12", "paper", 0, &[]).unwrap();
+    let t4 = swarm_learn::Trainer::new(spec4, &Device::flex()).unwrap();
+    let t12 = swarm_learn::Trainer::new(spec12, &Device::flex()).unwrap();
+    assert_eq!(t4.learner.params(), t12.learner.params());
+    assert!(t4.learner.params() > 50_000, "{}", t4.learner.params());
+}
