@@ -46,7 +46,8 @@ pub struct TrainArgs {
     /// One JSON line per episode, then a summary line.
     #[arg(long)]
     pub json: bool,
-    /// Threads for the networks' kernels (default: all cores).
+    /// Threads for the networks' kernels. This build's flex backend runs them on one
+    /// thread (burn without its `rayon` feature), so only 1 is accepted.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub threads: Option<u64>,
     /// cpu, or wgpu when built with `--features wgpu`.
@@ -81,8 +82,12 @@ fn write_run_files(dir: &Path, spec: &RunSpec) -> Result<(), CliError> {
 }
 
 pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
+    if let Some(t) = args.threads.filter(|t| *t > 1) {
+        return Err(CliError::Input(format!(
+            "--threads {t}: this build runs the networks on one thread (burn's flex backend without `rayon`); use --threads 1"
+        )));
+    }
     let dev = device(&args.device)?;
-    let _ = args.threads;
     let (mut trainer, dir) = match &args.resume {
         Some(dir) => {
             let mut t = Trainer::resume(&dir.join("checkpoint"), &dev)?;
@@ -180,6 +185,10 @@ pub struct EvalArgs {
     /// Fresh random layouts (the paper's protocol) or the training layout.
     #[arg(long, value_enum, default_value = "fresh")]
     pub layout: LayoutArg,
+    /// 0: the greedy policy (the protocol); 1: uniformly random valid macro-actions
+    /// on the same layouts (the random baseline).
+    #[arg(long, default_value_t = 0.0)]
+    pub epsilon: f32,
     #[arg(long)]
     pub json: bool,
     #[arg(long, default_value = "cpu")]
@@ -187,6 +196,12 @@ pub struct EvalArgs {
 }
 
 pub fn run_eval(args: EvalArgs) -> Result<(), CliError> {
+    if !(0.0..=1.0).contains(&args.epsilon) {
+        return Err(CliError::Input(format!(
+            "--epsilon {} is out of range: allowed [0, 1]",
+            args.epsilon
+        )));
+    }
     let dev = device(&args.device)?;
     let dir = if args.checkpoint.join("spec.json").exists() {
         args.checkpoint.clone()
@@ -198,7 +213,15 @@ pub fn run_eval(args: EvalArgs) -> Result<(), CliError> {
         LayoutArg::Fresh => LayoutKind::Fresh,
         LayoutArg::Train => LayoutKind::Train,
     };
-    let r = evaluate(&spec, &nets, args.episodes, args.batches, args.seed, layout)?;
+    let r = evaluate(
+        &spec,
+        &nets,
+        args.episodes,
+        args.batches,
+        args.seed,
+        layout,
+        args.epsilon,
+    )?;
     if args.json {
         println!(
             "{}",

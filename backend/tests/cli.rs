@@ -354,6 +354,7 @@ fn bad_training_input_exits_with_2_and_one_line() {
         "unknown device `tpu`",
     );
     assert_input_error(&["train"], "--out");
+    assert_input_error(&["train", "--out", t, "--threads", "4"], "--threads 4");
     assert_input_error(
         &["train", "--resume", "/no/such/run"],
         "not a checkpoint folder",

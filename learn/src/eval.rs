@@ -43,7 +43,9 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// Evaluates the greedy policy of `nets`.
+/// Evaluates the policy of `nets`: greedy with `epsilon = 0` (the protocol), and
+/// uniformly random valid macro-actions with `epsilon = 1` (the random baseline on
+/// exactly the same layouts and seeds).
 pub fn evaluate(
     spec: &RunSpec,
     nets: &Nets,
@@ -51,6 +53,7 @@ pub fn evaluate(
     batches: u64,
     seed: u64,
     layout: LayoutKind,
+    epsilon: f32,
 ) -> Result<EvalReport, LearnError> {
     let scenario = spec.scenario()?;
     let mut env = Env::new(
@@ -78,7 +81,7 @@ pub fn evaluate(
                 &policy,
                 train_layout.as_ref(),
                 s,
-                0.0,
+                epsilon,
                 &mut rng,
                 false,
             )?;

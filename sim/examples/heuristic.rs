@@ -1,3 +1,9 @@
+//! A fixed macro-action preference against the red expert, as a yardstick for learned
+//! policies: each deciding agent takes the first available action of ORDER (digits:
+//! 0 search, 1 escape, 2 support, 3 chase), over 400 fresh layouts (seeds 200000+).
+//!
+//! `cargo run --release -p swarm-sim --example heuristic -- v4 3201` ("always chase").
+
 use swarm_sim::{scenario_from, Control, Env, EnvOptions, MacroAction, Outcome};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
