@@ -17,7 +17,7 @@ use burn::store::ModuleRecord;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use swarm_sim::perception::STATE_FEATURES;
-use swarm_sim::{Control, Env, EnvOptions, N_MACRO};
+use swarm_sim::{Env, EnvOptions, N_MACRO};
 
 /// Format version of the checkpoint folder.
 pub const CHECKPOINT_VERSION: u32 = 1;
@@ -125,14 +125,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<Trainer, LearnError> {
         ));
     }
     let scenario = spec.scenario()?;
-    let env = Env::new(
-        scenario.clone(),
-        EnvOptions {
-            blue: Control::Agents,
-            red: spec.learn.train.opponent.control(),
-            record: false,
-        },
-    )?;
+    let env = spec.env(&scenario)?;
     let mut learner = Learner::new(
         spec.learn.clone(),
         env.obs_features(),

@@ -11,7 +11,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use swarm_sim::batch::episode_seed;
-use swarm_sim::{Control, Env, EnvOptions, Outcome};
+use swarm_sim::Outcome;
 
 /// Where evaluation episodes start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -56,14 +56,7 @@ pub fn evaluate(
     epsilon: f32,
 ) -> Result<EvalReport, LearnError> {
     let scenario = spec.scenario()?;
-    let mut env = Env::new(
-        scenario.clone(),
-        EnvOptions {
-            blue: Control::Agents,
-            red: spec.learn.train.opponent.control(),
-            record: false,
-        },
-    )?;
+    let mut env = spec.env(&scenario)?;
     let policy = Policy::new(&nets.actor, scenario.rows());
     let train_layout = match layout {
         LayoutKind::Train => Some(swarm_sim::env::draw_layout(&scenario, spec.seed)?),

@@ -86,6 +86,16 @@ impl RunSpec {
             self.n,
         )?)
     }
+
+    /// The env this run's agents play in: blue by the agents, red by the opponent.
+    pub fn env(&self, scenario: &Arc<Scenario>) -> Result<Env, LearnError> {
+        let opts = EnvOptions {
+            blue: Control::Agents,
+            red: self.learn.train.opponent.control(),
+            record: false,
+        };
+        Ok(Env::new(scenario.clone(), opts)?)
+    }
 }
 
 /// One training episode's metrics (a row of `metrics.csv`, a `--json` line).
@@ -155,14 +165,7 @@ impl Trainer {
                 message: "the method's timing is `event`".into(),
             }));
         }
-        let env = Env::new(
-            scenario.clone(),
-            EnvOptions {
-                blue: Control::Agents,
-                red: spec.learn.train.opponent.control(),
-                record: false,
-            },
-        )?;
+        let env = spec.env(&scenario)?;
         device.seed(spec.seed);
         let nf = env.obs_features();
         let learner = Learner::new(spec.learn.clone(), nf, STATE_FEATURES, device);
