@@ -6,6 +6,7 @@
 set -euo pipefail
 out=$1; scale=$2; shift 2
 swarm=${SWARM:-target/release/swarm}
+mkdir -p "$out"
 for seed in "$@"; do
   dir="$out/ours-$scale-s$seed"
   rm -rf "$dir"
