@@ -227,7 +227,9 @@ pub fn run_eval(args: EvalArgs) -> Result<(), CliError> {
             "{}",
             json!({"win_rate_mean": r.win_rate_mean, "win_rate_std": r.win_rate_std, "return_mean": r.return_mean,
                    "return_std": r.return_std, "draw_rate": r.draw_rate, "loss_rate": r.loss_rate,
-                   "kills_mean": r.kills_mean, "deaths_mean": r.deaths_mean})
+                   "kills_mean": r.kills_mean, "deaths_mean": r.deaths_mean,
+                   "macro_action_shares": {"search": r.macro_action_shares[0], "escape": r.macro_action_shares[1],
+                                           "support": r.macro_action_shares[2], "chase": r.macro_action_shares[3]}})
         );
     } else {
         println!(

@@ -21,6 +21,8 @@ pub struct EpisodeResult {
     /// Red robots killed, blue robots lost.
     pub kills: usize,
     pub deaths: usize,
+    /// Decisions per macro-action (search, escape, support, chase).
+    pub choices: [u64; 4],
 }
 
 /// Plays one episode with epsilon-greedy acting; returns the ESS episode when `collect`.
@@ -51,6 +53,7 @@ pub fn play(
         decision_points: 0,
         kills: 0,
         deaths: 0,
+        choices: [0; 4],
     };
     let mut decisions: Vec<Option<MacroAction>> = vec![None; n];
     loop {
@@ -68,6 +71,7 @@ pub fn play(
             for (k, &i) in deciders.iter().enumerate() {
                 let a = epsilon_greedy(&q[k * 4..(k + 1) * 4], &obs.avail[i], eps, rng);
                 chosen[i] = Some(a);
+                result.choices[a as usize] += 1;
                 decisions[i] = MacroAction::from_index(a as usize);
                 h_in[i * d..(i + 1) * d].copy_from_slice(&h[i * d..(i + 1) * d]);
                 h[i * d..(i + 1) * d].copy_from_slice(&h_new[k * d..(k + 1) * d]);

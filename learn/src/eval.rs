@@ -34,6 +34,8 @@ pub struct EvalReport {
     pub kills_mean: f64,
     pub deaths_mean: f64,
     pub episodes: u64,
+    /// Share of the decisions that chose each macro-action (search, escape, support, chase).
+    pub macro_action_shares: [f64; 4],
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -65,6 +67,7 @@ pub fn evaluate(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut win_rates, mut returns) = (Vec::new(), Vec::new());
     let (mut draws, mut losses, mut kills, mut deaths, mut total) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut choices = [0u64; 4];
     for b in 0..batches {
         let mut wins = 0u64;
         for e in 0..episodes {
@@ -85,6 +88,9 @@ pub fn evaluate(
             }
             returns.push(f64::from(r.ret));
             kills += r.kills as u64;
+            for (c, n) in choices.iter_mut().zip(r.choices) {
+                *c += n;
+            }
             deaths += r.deaths as u64;
             total += 1;
         }
@@ -108,5 +114,9 @@ pub fn evaluate(
         kills_mean: kills as f64 / t,
         deaths_mean: deaths as f64 / t,
         episodes: total,
+        macro_action_shares: {
+            let all = choices.iter().sum::<u64>().max(1) as f64;
+            choices.map(|c| c as f64 / all)
+        },
     })
 }
