@@ -131,6 +131,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<Trainer, LearnError> {
         env.obs_features(),
         STATE_FEATURES,
         device,
+        spec.seed,
     );
     learner.nets = load_module(learner.nets, &dir.join("nets.bpk"))?;
     learner.target = load_module(learner.target, &dir.join("target.bpk"))?.no_grad();

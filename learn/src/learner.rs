@@ -75,19 +75,29 @@ fn ints<const D: usize>(data: &[i64], shape: [usize; D], device: &Device) -> Ten
     Tensor::from_data(TensorData::new(data.to_vec(), shape), device)
 }
 
+/// burn's seed is global to the backend: initialising two networks at once from two
+/// threads would interleave their draws. Seeding and initialisation hold this lock.
+static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 impl Learner {
-    /// A learner on `device` (gradients are enabled on it here).
+    /// A learner on `device` (gradients are enabled on it here), its networks
+    /// initialised from `seed`.
     pub fn new(
         cfg: LearnConfig,
         obs_features: usize,
         state_features: usize,
         device: &Device,
+        seed: u64,
     ) -> Self {
         let device = device.clone().autodiff();
-        // Materialise the lazily initialised parameters before cloning: clones share the
-        // lazy state, and `no_grad` on an uninitialised clone would initialise the online
-        // network without gradients too.
-        let nets = Nets::new(&cfg, obs_features, state_features, &device).train();
+        let nets = {
+            let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+            device.seed(seed);
+            // Materialise the lazily initialised parameters before cloning: clones share
+            // the lazy state, and `no_grad` on an uninitialised clone would initialise the
+            // online network without gradients too.
+            Nets::new(&cfg, obs_features, state_features, &device).train()
+        };
         let target = nets.clone().no_grad();
         let optim = AdamConfig::new().init();
         Learner {

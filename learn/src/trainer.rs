@@ -166,9 +166,8 @@ impl Trainer {
             }));
         }
         let env = spec.env(&scenario)?;
-        device.seed(spec.seed);
         let nf = env.obs_features();
-        let learner = Learner::new(spec.learn.clone(), nf, STATE_FEATURES, device);
+        let learner = Learner::new(spec.learn.clone(), nf, STATE_FEATURES, device, spec.seed);
         let layout = if spec.learn.train.fixed_layout {
             Some(swarm_sim::env::draw_layout(&scenario, spec.seed)?)
         } else {
