@@ -154,7 +154,11 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
         println!(
             "{} {} vs red expert, {} episodes: {wins} wins, {draws} draws, {losses} losses (win rate {:.1} %), mean return {mean_ret:.1}, {sps:.0} env-steps/s",
             scenario.name,
-            match blue { BlueKind::Expert => "blue expert", BlueKind::Random => "blue random" },
+            match blue {
+                BlueKind::Expert => "blue expert",
+                BlueKind::Random => "blue random",
+                BlueKind::Prefer(_) => "blue preference",
+            },
             summaries.len(),
             100.0 * win_rate
         );

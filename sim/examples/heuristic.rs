@@ -1,55 +1,50 @@
 //! A fixed macro-action preference against the red expert, as a yardstick for learned
-//! policies: each deciding agent takes the first available action of ORDER (digits:
-//! 0 search, 1 escape, 2 support, 3 chase), over 400 fresh layouts (seeds 200000+).
+//! policies: each deciding agent takes the first available action of ORDER (four
+//! distinct digits: 0 search, 1 escape, 2 support, 3 chase), over 400 fresh layouts
+//! (seeds 200000+).
 //!
 //! `cargo run --release -p swarm-sim --example heuristic -- v4 3201` ("always chase").
 
-use swarm_sim::{scenario_from, Control, Env, EnvOptions, MacroAction, Outcome};
+use swarm_sim::rollout::{play_episode, BlueKind};
+use swarm_sim::{scenario_from, MacroAction, Outcome, N_MACRO};
+
+fn fail(message: &str) -> ! {
+    eprintln!("error: {message}");
+    std::process::exit(2)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let sc = scenario_from(&args[1], "paper", None, &[]).unwrap();
-    let order: Vec<usize> = args[2]
+    let (Some(scale), Some(order)) = (args.get(1), args.get(2)) else {
+        fail("usage: heuristic SCALE ORDER (for example: heuristic v4 3201)");
+    };
+    let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
+    let actions: Vec<MacroAction> = order
         .chars()
-        .map(|c| c.to_digit(10).unwrap() as usize)
+        .filter_map(|c| c.to_digit(10))
+        .filter_map(|d| MacroAction::from_index(d as usize))
         .collect();
-    let n = sc.n;
+    let mut sorted: Vec<usize> = actions.iter().map(|a| a.index()).collect();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if actions.len() != N_MACRO || sorted.len() != N_MACRO {
+        fail("ORDER is the four macro-action digits 0-3 in order of preference, for example 3201");
+    }
+    let order: [MacroAction; N_MACRO] = [actions[0], actions[1], actions[2], actions[3]];
     let (mut w, mut d, mut l) = (0, 0, 0);
     for e in 0..400u64 {
-        let mut env = Env::new(
-            sc.clone(),
-            EnvOptions {
-                blue: Control::Agents,
-                red: Control::Expert,
-                record: false,
-            },
-        )
-        .unwrap();
-        let mut obs = env.reset(200_000 + e).unwrap();
-        loop {
-            let dec: Vec<Option<MacroAction>> = (0..n)
-                .map(|i| {
-                    obs.must_decide[i].then(|| {
-                        MacroAction::from_index(*order.iter().find(|&&a| obs.avail[i][a]).unwrap())
-                            .unwrap()
-                    })
-                })
-                .collect();
-            let out = env.step(&dec).unwrap();
-            if out.done {
-                match out.outcome.unwrap() {
-                    Outcome::Win => w += 1,
-                    Outcome::Draw => d += 1,
-                    Outcome::Loss => l += 1,
-                }
-                break;
-            }
-            obs = out.observation;
+        let (s, _) = play_episode(&sc, BlueKind::Prefer(order), e, 200_000 + e, false)
+            .unwrap_or_else(|err| fail(&err.to_string()));
+        match s.outcome {
+            Outcome::Win => w += 1,
+            Outcome::Draw => d += 1,
+            Outcome::Loss => l += 1,
         }
     }
+    let names: Vec<&str> = order.iter().map(|a| a.name()).collect();
     println!(
-        "{} order {:?}: {w}/{d}/{l} win {:.1}%",
-        args[1],
-        order,
+        "{scale} preference {}: {w} wins, {d} draws, {l} losses (win rate {:.1} %)",
+        names.join(" > "),
         100.0 * w as f64 / 400.0
     );
 }

@@ -1,5 +1,6 @@
-//! Whole episodes with a built-in blue controller (the expert, or uniformly random
-//! valid macro-actions): what `swarm sim`, the calibration tests and benchmarks play.
+//! Whole episodes with a built-in blue controller (the expert, uniformly random
+//! valid macro-actions, or a fixed preference among them): what `swarm sim`, the
+//! calibration tests, the heuristic yardstick and benchmarks play.
 
 use crate::env::{Control, Env, EnvOptions, Outcome};
 use crate::macro_action::{MacroAction, N_MACRO};
@@ -17,6 +18,23 @@ use std::sync::Arc;
 pub enum BlueKind {
     Expert,
     Random,
+    /// Each deciding agent takes the first available macro-action of this order.
+    Prefer([MacroAction; N_MACRO]),
+}
+
+impl BlueKind {
+    /// The macro-action this controller picks among the available ones, when it takes
+    /// decisions through the env (random or a preference).
+    fn choose(&self, avail: &[bool; N_MACRO], rng: &mut impl Rng) -> MacroAction {
+        match self {
+            BlueKind::Prefer(order) => order
+                .iter()
+                .copied()
+                .find(|a| avail[a.index()])
+                .unwrap_or(MacroAction::Search),
+            _ => random_valid(avail, rng),
+        }
+    }
 }
 
 /// The result of one episode.
@@ -56,7 +74,7 @@ pub fn play_episode(
     let opts = EnvOptions {
         blue: match blue {
             BlueKind::Expert => Control::Expert,
-            BlueKind::Random => Control::Agents,
+            BlueKind::Random | BlueKind::Prefer(_) => Control::Agents,
         },
         red: Control::Expert,
         record,
@@ -66,11 +84,11 @@ pub fn play_episode(
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_B1DE_0000_0001);
     let n = scenario.n;
     let mut decisions: Vec<Option<MacroAction>> =
-        vec![None; if blue == BlueKind::Random { n } else { 0 }];
+        vec![None; if blue == BlueKind::Expert { 0 } else { n }];
     let mut ret = 0.0;
     loop {
         for (i, d) in decisions.iter_mut().enumerate() {
-            *d = obs.must_decide[i].then(|| random_valid(&obs.avail[i], &mut rng));
+            *d = obs.must_decide[i].then(|| blue.choose(&obs.avail[i], &mut rng));
         }
         let out = env.step(&decisions)?;
         ret += out.reward;

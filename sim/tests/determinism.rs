@@ -69,3 +69,21 @@ fn the_batched_env_is_identical_across_thread_counts() {
     unique.dedup();
     assert_eq!(unique.len(), one.len(), "each env has its own seed");
 }
+
+#[test]
+fn a_fixed_preference_plays_only_available_actions() {
+    use swarm_sim::MacroAction::{Chase, Escape, Search, Support};
+    let sc = scenario_from("v4", "paper", None, &[]).unwrap();
+    for order in [
+        [Escape, Chase, Support, Search],
+        [Chase, Support, Search, Escape],
+    ] {
+        for seed in 0..5 {
+            // `env.step` refuses a masked macro-action, so finishing proves validity.
+            let (s, a) = play_episode(&sc, BlueKind::Prefer(order), 0, seed, true).unwrap();
+            let (_, b) = play_episode(&sc, BlueKind::Prefer(order), 0, seed, true).unwrap();
+            assert_eq!(a.unwrap().digest(), b.unwrap().digest(), "deterministic");
+            assert!(s.steps > 0);
+        }
+    }
+}
