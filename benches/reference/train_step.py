@@ -55,6 +55,9 @@ FLAG_FEATURES = slice(5, 8)
 STATE_FEATURES = 5
 N_MACRO = 4
 HYPER_TOKENS = 3
+# --full-last-block: compute every token in the last block too (the layout of burn's
+# TransformerEncoder, which swarm-learn used before its own encoder).
+FULL_LAST_BLOCK = False
 
 
 class EncoderLayer(nn.Module):
@@ -79,32 +82,37 @@ class EncoderLayer(nn.Module):
         b, l, _ = x.shape
         return linear(x).reshape(b, l, self.heads, self.d_k).transpose(1, 2)
 
-    def forward(self, x, mask_pad=None):
+    def forward(self, x, mask_pad=None, queries=None):
+        # The first `queries` tokens attend over all l tokens (learn/src/nets/encoder.rs).
         b, l, d = x.shape
-        q = self._heads(x, self.query)
+        queries = l if queries is None else queries
+        x_q = x[:, :queries]
+        q = self._heads(x_q, self.query) / math.sqrt(self.d_k)
         k = self._heads(x, self.key)
         v = self._heads(x, self.value)
-        scores = q.matmul(k.transpose(-2, -1)) / math.sqrt(self.d_k)
+        scores = q.matmul(k.transpose(-2, -1))
         if mask_pad is not None:
             scores = scores.masked_fill(mask_pad.reshape(b, 1, 1, l), MIN_FLOAT)
         weights = torch.softmax(scores, dim=3)
-        context = weights.matmul(v).transpose(1, 2).reshape(b, l, d)
-        x = self.norm_1(x + self.output(context))
+        context = weights.matmul(v).transpose(1, 2).reshape(b, queries, d)
+        x = self.norm_1(x_q + self.output(context))
         x = x + self.linear_outer(F.relu(self.linear_inner(x)))
         return self.norm_2(x)
 
 
 class Encoder(nn.Module):
-    """burn::nn::transformer::TransformerEncoder (learn/src/nets/mod.rs `encoder`)."""
+    """learn/src/nets/encoder.rs: the last block computes only the first `keep` tokens
+    (the ones the caller reads), unless FULL_LAST_BLOCK (--full-last-block) is set."""
 
     def __init__(self):
         super().__init__()
         self.layers = nn.ModuleList(EncoderLayer(D, FF, HEADS) for _ in range(BLOCKS))
 
-    def forward(self, x, mask_pad=None):
-        for layer in self.layers:
-            x = layer(x, mask_pad)
-        return x
+    def forward(self, x, mask_pad=None, keep=None):
+        last = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            x = layer(x, mask_pad, keep if i == last and not FULL_LAST_BLOCK else None)
+        return x[:, :keep] if keep is not None else x
 
 
 class TransformerActor(nn.Module):
@@ -123,7 +131,7 @@ class TransformerActor(nn.Module):
         hidden_pad = torch.zeros(b, 1, dtype=torch.bool)
         pad = torch.cat([hidden_pad, unseen], 1)
         tokens = torch.cat([h.unsqueeze(1), self.embed(obs)], 1)
-        out = self.encoder(tokens, pad)
+        out = self.encoder(tokens, pad, keep=1)
         h_new = out[:, 0]
         return h_new, self.q_head(h_new)
 
@@ -141,7 +149,7 @@ class TransformerMixer(nn.Module):
         # q [B, N], h [B, N, d], hyper [B, 3, d], state [B, I, s] -> (Q_tot [B], hyper [B, 3, d])
         b, n = q.shape
         tokens = torch.cat([h, hyper, self.state_embed(state)], 1)
-        out = self.encoder(tokens)
+        out = self.encoder(tokens, keep=n + HYPER_TOKENS)
         w1 = out[:, :n].abs()  # [B, N, d]
         b1 = out[:, n : n + 1]  # [B, 1, d]
         w2 = out[:, n + 1 : n + 2].abs()  # [B, 1, d]
@@ -314,7 +322,14 @@ def main():
     parser.add_argument("--seq-len", type=int, default=10, help="T trained decision points (T + 1 unrolled)")
     parser.add_argument("--steps", type=int, default=5, help="timed train steps after one warm-up")
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    parser.add_argument(
+        "--full-last-block",
+        action="store_true",
+        help="compute every token in the last encoder block (burn TransformerEncoder's layout)",
+    )
     args = parser.parse_args()
+    global FULL_LAST_BLOCK
+    FULL_LAST_BLOCK = args.full_last_block
     for name in ("agents", "batch", "seq_len", "steps", "threads"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be at least 1")
@@ -352,6 +367,7 @@ def main():
         json.dumps(
             {
                 "framework": "pytorch",
+                "full_last_block": FULL_LAST_BLOCK,
                 "torch": torch.__version__,
                 "threads": torch.get_num_threads(),
                 "agents": n,

@@ -117,3 +117,66 @@ fn the_parameter_count_is_the_same_at_v4_and_v12() {
     assert_eq!(t4.learner.params(), t12.learner.params());
     assert!(t4.learner.params() > 50_000, "{}", t4.learner.params());
 }
+
+/// The hand-written encoder is burn's `TransformerEncoder` (post-norm, ReLU, no
+/// dropout) on the same parameters, and with `keep` it returns exactly the kept rows.
+#[test]
+fn the_encoder_matches_burns_transformer_encoder() {
+    use burn::nn::activation::ActivationConfig;
+    use burn::nn::transformer::{TransformerEncoderConfig, TransformerEncoderInput};
+    use swarm_learn::nets::encoder::{Block, Encoder};
+
+    let device = Device::flex();
+    device.seed(11);
+    let c = cfg().network;
+    let reference = TransformerEncoderConfig::new(c.d, c.ff, c.heads, c.blocks)
+        .with_dropout(0.0)
+        .with_activation(ActivationConfig::Relu)
+        .init(&device);
+    let ours = Encoder {
+        blocks: reference
+            .layers
+            .iter()
+            .map(|l| Block {
+                query: l.mha.query.clone(),
+                key: l.mha.key.clone(),
+                value: l.mha.value.clone(),
+                output: l.mha.output.clone(),
+                ff_inner: l.pwff.linear_inner.clone(),
+                ff_outer: l.pwff.linear_outer.clone(),
+                norm_1: l.norm_1.clone(),
+                norm_2: l.norm_2.clone(),
+                heads: c.heads,
+            })
+            .collect(),
+    };
+    let (b, t) = (6, 9);
+    let x = Tensor::<3>::random([b, t, c.d], Distribution::Normal(0.0, 1.0), &device);
+    // Every sample masks a different set of tokens, never token 0.
+    let pad: Vec<bool> = (0..b * t).map(|i| i % t != 0 && (i * 7) % 3 == 0).collect();
+    let pad = Tensor::<2, Bool>::from_data(TensorData::new(pad, [b, t]), &device);
+    let want = reference
+        .forward(TransformerEncoderInput::new(x.clone()).mask_pad(pad.clone()))
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    for keep in [t, 3, 1] {
+        let got = ours
+            .forward(x.clone(), Some(pad.clone()), keep)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert_eq!(got.len(), b * keep * c.d);
+        for s in 0..b {
+            for k in 0..keep {
+                for j in 0..c.d {
+                    let (g, w) = (got[(s * keep + k) * c.d + j], want[(s * t + k) * c.d + j]);
+                    assert!(
+                        (g - w).abs() < 1e-4,
+                        "keep {keep}, sample {s}, token {k}: {g} vs {w}"
+                    );
+                }
+            }
+        }
+    }
+}

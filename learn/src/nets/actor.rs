@@ -5,8 +5,8 @@
 //! Rows the agent does not see are masked out of the attention; the output at token 0
 //! is the new hidden state h_k, and Q(tau, .) = h_k W_u.
 
+use super::Encoder;
 use crate::config::NetworkConfig;
-use burn::nn::transformer::{TransformerEncoder, TransformerEncoderInput};
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use swarm_sim::N_MACRO;
@@ -18,7 +18,7 @@ pub const FLAG_FEATURES: std::ops::Range<usize> = 5..8;
 pub struct TransformerActor {
     /// E: one observation row to one token.
     pub embed: Linear,
-    pub encoder: TransformerEncoder,
+    pub encoder: Encoder,
     /// W_u: hidden state to one Q per macro-action.
     pub q_head: Linear,
 }
@@ -27,7 +27,7 @@ impl TransformerActor {
     pub fn new(cfg: &NetworkConfig, n_features: usize, device: &Device) -> Self {
         TransformerActor {
             embed: LinearConfig::new(n_features, cfg.d).init(device),
-            encoder: super::encoder(cfg, device),
+            encoder: Encoder::new(cfg, device),
             q_head: LinearConfig::new(cfg.d, N_MACRO).init(device),
         }
     }
@@ -46,10 +46,11 @@ impl TransformerActor {
             Tensor::<2, Bool>::from_data(TensorData::new(vec![false; b], [b, 1]), &obs.device());
         let pad = Tensor::cat(vec![hidden_pad, unseen], 1);
         let tokens = Tensor::cat(vec![h.unsqueeze_dim::<3>(1), self.embed.forward(obs)], 1);
-        let out = self
+        // Only token 0 is read, so the last block computes only token 0.
+        let h_new = self
             .encoder
-            .forward(TransformerEncoderInput::new(tokens).mask_pad(pad));
-        let h_new = out.narrow(1, 0, 1).squeeze_dim::<2>(1);
+            .forward(tokens, Some(pad), 1)
+            .squeeze_dim::<2>(1);
         let q = self.q_head.forward(h_new.clone());
         (h_new, q)
     }

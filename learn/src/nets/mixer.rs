@@ -6,8 +6,8 @@
 //! w_W2|, b2 = ReLU(linear(output at w_b2)); Q_tot = ELU(Q W1 + b1) W2 + b2, monotone
 //! in every Q_i because W1 and W2 are non-negative and ELU is increasing.
 
+use super::Encoder;
 use crate::config::NetworkConfig;
-use burn::nn::transformer::{TransformerEncoder, TransformerEncoderInput};
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::{elu, relu};
@@ -19,7 +19,7 @@ pub const HYPER_TOKENS: usize = 3;
 pub struct TransformerMixer {
     /// E_s: one global-state row to one token.
     pub state_embed: Linear,
-    pub encoder: TransformerEncoder,
+    pub encoder: Encoder,
     /// The linear layer of b2.
     pub b2_head: Linear,
 }
@@ -28,7 +28,7 @@ impl TransformerMixer {
     pub fn new(cfg: &NetworkConfig, state_features: usize, device: &Device) -> Self {
         TransformerMixer {
             state_embed: LinearConfig::new(state_features, cfg.d).init(device),
-            encoder: super::encoder(cfg, device),
+            encoder: Encoder::new(cfg, device),
             b2_head: LinearConfig::new(cfg.d, 1).init(device),
         }
     }
@@ -45,7 +45,9 @@ impl TransformerMixer {
     ) -> (Tensor<1>, Tensor<3>) {
         let [b, n] = q.dims();
         let tokens = Tensor::cat(vec![h, hyper, self.state_embed.forward(state)], 1);
-        let out = self.encoder.forward(TransformerEncoderInput::new(tokens));
+        // The state tokens' outputs are not read: the last block computes the agent
+        // and hyper tokens only.
+        let out = self.encoder.forward(tokens, None, n + HYPER_TOKENS);
         let w1 = out.clone().narrow(1, 0, n).abs(); // [B, N, d]
         let b1 = out.clone().narrow(1, n, 1); // [B, 1, d]
         let w2 = out.clone().narrow(1, n + 1, 1).abs(); // [B, 1, d]

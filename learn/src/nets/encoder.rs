@@ -1,0 +1,120 @@
+//! The encoder blocks both networks use: n_l post-norm blocks of multi-head
+//! self-attention and a ReLU feed-forward, no dropout (acting and training see the
+//! same network).
+//!
+//! The block is burn 0.22.1's `TransformerEncoderLayer` (post-norm, `norm_first =
+//! false`) with the same parameters, written here for one exact saving: the caller
+//! says how many leading tokens it reads (`keep`), and the last block computes only
+//! those. The actor reads token 0 of 2N + 1, so its last block projects keys and
+//! values for every token but queries, the attention output, the feed-forward and the
+//! norms for one; the mixer reads its N agent and 3 hyper tokens. Every earlier block
+//! is computed in full, since each of its outputs feeds the next block's keys and
+//! values. `learn/tests/nets.rs` checks the result against burn's own encoder.
+
+use crate::config::NetworkConfig;
+use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::prelude::*;
+use burn::tensor::activation::{relu, softmax};
+
+/// The score given to masked keys before the softmax (burn's `min_float`).
+const MASKED_SCORE: f32 = -1.0e4;
+
+#[derive(Module, Debug)]
+pub struct Encoder {
+    pub blocks: Vec<Block>,
+}
+
+/// One post-norm block: x = norm_1(x + attention(x)); x = norm_2(x + ff(x)).
+/// Fields are declared in burn's order (query, key, value, output, feed-forward,
+/// norms), so they are initialised in the same order.
+#[derive(Module, Debug)]
+pub struct Block {
+    pub query: Linear,
+    pub key: Linear,
+    pub value: Linear,
+    pub output: Linear,
+    pub ff_inner: Linear,
+    pub ff_outer: Linear,
+    pub norm_1: LayerNorm,
+    pub norm_2: LayerNorm,
+    pub heads: usize,
+}
+
+impl Encoder {
+    pub fn new(cfg: &NetworkConfig, device: &Device) -> Self {
+        let linear = |i, o| LinearConfig::new(i, o).init(device);
+        let blocks = (0..cfg.blocks)
+            .map(|_| Block {
+                query: linear(cfg.d, cfg.d),
+                key: linear(cfg.d, cfg.d),
+                value: linear(cfg.d, cfg.d),
+                output: linear(cfg.d, cfg.d),
+                ff_inner: linear(cfg.d, cfg.ff),
+                ff_outer: linear(cfg.ff, cfg.d),
+                norm_1: LayerNormConfig::new(cfg.d).init(device),
+                norm_2: LayerNormConfig::new(cfg.d).init(device),
+                heads: cfg.heads,
+            })
+            .collect();
+        Encoder { blocks }
+    }
+
+    /// `tokens` [B, T, d]; `pad` [B, T], true where a token may not be attended to.
+    /// Returns the outputs of the first `keep` tokens, [B, keep, d].
+    pub fn forward(
+        &self,
+        tokens: Tensor<3>,
+        pad: Option<Tensor<2, Bool>>,
+        keep: usize,
+    ) -> Tensor<3> {
+        let [b, t, _] = tokens.dims();
+        assert!(keep >= 1 && keep <= t, "keep {keep} of {t} tokens");
+        let pad = pad.map(|p| p.reshape([b, 1, 1, t]));
+        let last = self.blocks.len().saturating_sub(1);
+        let mut x = tokens;
+        for (i, block) in self.blocks.iter().enumerate() {
+            let queries = if i == last { keep } else { t };
+            x = block.forward(x, pad.clone(), queries);
+        }
+        if self.blocks.is_empty() {
+            x = x.narrow(1, 0, keep);
+        }
+        x
+    }
+}
+
+impl Block {
+    /// Attends the first `queries` tokens of `x` [B, T, d] over all T; returns [B, queries, d].
+    fn forward(&self, x: Tensor<3>, pad: Option<Tensor<4, Bool>>, queries: usize) -> Tensor<3> {
+        let [b, t, d] = x.dims();
+        let (heads, d_k) = (self.heads, d / self.heads);
+        let x_q = if queries < t {
+            x.clone().narrow(1, 0, queries)
+        } else {
+            x.clone()
+        };
+        let split = |y: Tensor<3>, len| y.reshape([b, len, heads, d_k]).swap_dims(1, 2);
+        // The 1/sqrt(d_k) scale goes on the queries, the smaller tensor.
+        let q = split(
+            self.query
+                .forward(x_q.clone())
+                .mul_scalar(1.0 / (d_k as f32).sqrt()),
+            queries,
+        );
+        let k = split(self.key.forward(x.clone()), t);
+        let v = split(self.value.forward(x), t);
+        let mut scores = q.matmul(k.swap_dims(2, 3)); // [B, heads, queries, T]
+        if let Some(pad) = pad {
+            scores = scores.mask_fill(pad, MASKED_SCORE);
+        }
+        let context = softmax(scores, 3)
+            .matmul(v)
+            .swap_dims(1, 2)
+            .reshape([b, queries, d]);
+        let x = self.norm_1.forward(x_q + self.output.forward(context));
+        let ff = self
+            .ff_outer
+            .forward(relu(self.ff_inner.forward(x.clone())));
+        self.norm_2.forward(x + ff)
+    }
+}
