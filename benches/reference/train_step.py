@@ -7,7 +7,9 @@
 
 Everything follows the Rust code op by op:
 
-* the encoder is a hand-written copy of burn 0.22.1's TransformerEncoder (post-norm,
+* the encoder is learn/src/nets/encoder.rs: its last block computes only the tokens
+  the caller reads (--full-last-block: all of them, as burn's own encoder does);
+  each block is a hand-written copy of burn 0.22.1's TransformerEncoderLayer (post-norm,
   separate query/key/value/output linears with biases, padding mask filled with
   burn's min_float -1e4 before the softmax, ReLU feed-forward, LayerNorm eps 1e-5,
   no dropout), not torch.nn.TransformerEncoder;
@@ -17,7 +19,7 @@ Everything follows the Rust code op by op:
   gradient norm is clipped at 10, the target networks are soft-updated with tau 0.01.
 
 Prints one JSON line, e.g.
-  {"framework": "pytorch", "torch": "2.x", "threads": 1, "agents": 12, "batch": 8,
+  {"framework": "pytorch", "full_last_block": false, "torch": "2.x", "threads": 1, "agents": 12, "batch": 8,
    "seq_len": 10, "params": 135173, "train_step_ms": ..., "act_ms": ...}
 """
 
