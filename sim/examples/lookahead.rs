@@ -1,0 +1,184 @@
+//! How far can macro-level play go against the red expert? A one-step lookahead
+//! ("rollout") policy with perfect foresight, as a generous ceiling for learned
+//! policies under the event-driven mechanism.
+//!
+//! Blue plays a base policy: each deciding agent takes the first available
+//! macro-action of BASE (four digits as in the `heuristic` example; 3201 is "always
+//! chase"). At every decision point the lookahead improves on it agent by agent: for
+//! each valid macro-action of the deciding agent it clones the env and plays the
+//! episode out to its end with the base policy, then keeps the action with the best
+//! outcome (win > draw > loss, then the higher return). The game and the expert are
+//! deterministic given blue's decisions, so one playout values an action exactly for
+//! that continuation: the lookahead sees the future, which no learner can. It plays
+//! EPISODES fresh layouts (seeds 200000+), the same as the `heuristic` example.
+//!
+//! DEPTH (default 1) nests it: the playouts of depth d follow the lookahead of depth
+//! d - 1 (depth 0 is the base policy itself), at about 30 times the cost per level.
+//!
+//! `cargo run --release -p swarm-sim --example lookahead -- v4 400 3201 1`
+
+use rayon::prelude::*;
+use std::sync::Arc;
+use swarm_sim::{
+    scenario_from, Control, Env, EnvOptions, MacroAction, Observation, Outcome, Scenario, N_MACRO,
+};
+
+fn fail(message: &str) -> ! {
+    eprintln!("error: {message}");
+    std::process::exit(2)
+}
+
+/// The base policy's choice among the available macro-actions.
+fn base(order: &[MacroAction; N_MACRO], avail: &[bool; N_MACRO]) -> MacroAction {
+    order
+        .iter()
+        .copied()
+        .find(|a| avail[a.index()])
+        .unwrap_or(MacroAction::Search)
+}
+
+fn base_decisions(order: &[MacroAction; N_MACRO], obs: &Observation) -> Vec<Option<MacroAction>> {
+    (0..obs.must_decide.len())
+        .map(|i| obs.must_decide[i].then(|| base(order, &obs.avail[i])))
+        .collect()
+}
+
+/// Value of an outcome and return, comparable with `>`.
+fn score(outcome: Outcome, ret: f32) -> (i32, f32) {
+    let o = match outcome {
+        Outcome::Win => 2,
+        Outcome::Draw => 1,
+        Outcome::Loss => 0,
+    };
+    (o, ret)
+}
+
+/// Steps `env` with `first`, then plays to the end with the lookahead of `depth`
+/// (depth 0: the base policy).
+fn playout(
+    mut env: Env,
+    first: &[Option<MacroAction>],
+    order: &[MacroAction; N_MACRO],
+    depth: u32,
+) -> (Outcome, f32) {
+    let mut ret = 0.0;
+    let mut decisions = first.to_vec();
+    loop {
+        let out = env.step(&decisions).expect("valid decisions");
+        ret += out.reward;
+        if out.done {
+            return (out.outcome.unwrap_or(Outcome::Draw), ret);
+        }
+        decisions = choose(&env, &out.observation, order, depth, &mut (0, 0));
+    }
+}
+
+/// The decisions of the lookahead of `depth` at the current step of `env`: the base
+/// policy's, improved agent by agent, each valued by playouts of the lookahead of
+/// `depth - 1`. Counts (changed, total) decisions in `counts`.
+fn choose(
+    env: &Env,
+    obs: &Observation,
+    order: &[MacroAction; N_MACRO],
+    depth: u32,
+    counts: &mut (u32, u32),
+) -> Vec<Option<MacroAction>> {
+    let mut decisions = base_decisions(order, obs);
+    if depth == 0 {
+        return decisions;
+    }
+    for i in 0..decisions.len() {
+        let Some(default) = decisions[i] else {
+            continue;
+        };
+        counts.1 += 1;
+        let mut best = (default, score(Outcome::Loss, f32::NEG_INFINITY));
+        for a in (0..N_MACRO).filter_map(MacroAction::from_index) {
+            if !obs.avail[i][a.index()] {
+                continue;
+            }
+            decisions[i] = Some(a);
+            let (o, r) = playout(env.clone(), &decisions, order, depth - 1);
+            let s = score(o, r);
+            // Ties keep the base action, so the lookahead changes only what it improves.
+            if s > best.1 || (s == best.1 && a == default) {
+                best = (a, s);
+            }
+        }
+        decisions[i] = Some(best.0);
+        counts.0 += u32::from(best.0 != default);
+    }
+    decisions
+}
+
+/// One episode of the lookahead policy; returns its outcome and the decisions it changed.
+fn episode(
+    sc: &Arc<Scenario>,
+    order: &[MacroAction; N_MACRO],
+    depth: u32,
+    seed: u64,
+) -> (Outcome, u32, u32) {
+    let opts = EnvOptions {
+        blue: Control::Agents,
+        red: Control::Expert,
+        record: false,
+    };
+    let mut env = Env::new(sc.clone(), opts).unwrap_or_else(|e| fail(&e.to_string()));
+    let mut obs = env.reset(seed).unwrap_or_else(|e| fail(&e.to_string()));
+    let mut counts = (0, 0);
+    loop {
+        let decisions = choose(&env, &obs, order, depth, &mut counts);
+        let out = env
+            .step(&decisions)
+            .unwrap_or_else(|e| fail(&e.to_string()));
+        if out.done {
+            return (out.outcome.unwrap_or(Outcome::Draw), counts.0, counts.1);
+        }
+        obs = out.observation;
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let usage =
+        "usage: lookahead SCALE EPISODES BASE [DEPTH] (for example: lookahead v4 200 3201 1)";
+    let (Some(scale), Some(episodes), Some(order)) = (args.get(1), args.get(2), args.get(3)) else {
+        fail(usage);
+    };
+    let episodes: u64 = episodes.parse().unwrap_or_else(|_| fail(usage));
+    let depth: u32 = args
+        .get(4)
+        .map_or(Ok(1), |d| d.parse())
+        .unwrap_or_else(|_| fail(usage));
+    let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
+    let actions: Vec<MacroAction> = order
+        .chars()
+        .filter_map(|c| c.to_digit(10))
+        .filter_map(|d| MacroAction::from_index(d as usize))
+        .collect();
+    let mut sorted: Vec<usize> = actions.iter().map(|a| a.index()).collect();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if actions.len() != N_MACRO || sorted.len() != N_MACRO {
+        fail("BASE is the four macro-action digits 0-3 in order of preference, for example 3201");
+    }
+    let order: [MacroAction; N_MACRO] = [actions[0], actions[1], actions[2], actions[3]];
+    let results: Vec<(Outcome, u32, u32)> = (0..episodes)
+        .into_par_iter()
+        .map(|e| episode(&sc, &order, depth, 200_000 + e))
+        .collect();
+    let count = |o: Outcome| results.iter().filter(|r| r.0 == o).count();
+    let (w, d, l) = (
+        count(Outcome::Win),
+        count(Outcome::Draw),
+        count(Outcome::Loss),
+    );
+    let changed: u32 = results.iter().map(|r| r.1).sum();
+    let total: u32 = results.iter().map(|r| r.2).sum();
+    let names: Vec<&str> = order.iter().map(|a| a.name()).collect();
+    println!(
+        "{scale} lookahead of depth {depth} over {}: {w} wins, {d} draws, {l} losses (win rate {:.1} %); changed {changed} of {total} decisions",
+        names.join(" > "),
+        100.0 * w as f64 / episodes as f64
+    );
+}
