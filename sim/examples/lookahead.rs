@@ -10,7 +10,8 @@
 //! outcome (win > draw > loss, then the higher return). The game and the expert are
 //! deterministic given blue's decisions, so one playout values an action exactly for
 //! that continuation: the lookahead sees the future, which no learner can. It plays
-//! EPISODES fresh layouts (seeds 200000+), the same as the `heuristic` example.
+//! EPISODES fresh layouts: seeds 200000+ as in the `heuristic` example, or with
+//! EVAL_SEED exactly the layouts of `swarm eval --seed EVAL_SEED` (batches of 10).
 //!
 //! DEPTH (default 1) nests it: the playouts of depth d follow the lookahead of depth
 //! d - 1 (depth 0 is the base policy itself), at about 30 times the cost per level.
@@ -19,6 +20,7 @@
 
 use rayon::prelude::*;
 use std::sync::Arc;
+use swarm_sim::batch::episode_seed;
 use swarm_sim::{
     scenario_from, Control, Env, EnvOptions, MacroAction, Observation, Outcome, Scenario, N_MACRO,
 };
@@ -141,7 +143,7 @@ fn episode(
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let usage =
-        "usage: lookahead SCALE EPISODES BASE [DEPTH] (for example: lookahead v4 200 3201 1)";
+        "usage: lookahead SCALE EPISODES BASE [DEPTH [EVAL_SEED]] (for example: lookahead v4 200 3201 1)";
     let (Some(scale), Some(episodes), Some(order)) = (args.get(1), args.get(2), args.get(3)) else {
         fail(usage);
     };
@@ -150,6 +152,14 @@ fn main() {
         .get(4)
         .map_or(Ok(1), |d| d.parse())
         .unwrap_or_else(|_| fail(usage));
+    let eval_seed: Option<u64> = args
+        .get(5)
+        .map(|s| s.parse().unwrap_or_else(|_| fail(usage)));
+    // The layouts of `swarm eval --seed EVAL_SEED` (batches of 10 episodes), or seeds 200000+.
+    let layout_seed = |k: u64| match eval_seed {
+        Some(seed) => episode_seed(seed, k / 10 + 1, k % 10),
+        None => 200_000 + k,
+    };
     let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
     let actions: Vec<MacroAction> = order
         .chars()
@@ -165,7 +175,7 @@ fn main() {
     let order: [MacroAction; N_MACRO] = [actions[0], actions[1], actions[2], actions[3]];
     let results: Vec<(Outcome, u32, u32)> = (0..episodes)
         .into_par_iter()
-        .map(|e| episode(&sc, &order, depth, 200_000 + e))
+        .map(|k| episode(&sc, &order, depth, layout_seed(k)))
         .collect();
     let count = |o: Outcome| results.iter().filter(|r| r.0 == o).count();
     let (w, d, l) = (
