@@ -113,13 +113,14 @@ fn choose(
     decisions
 }
 
-/// One episode of the lookahead policy; returns its outcome and the decisions it changed.
+/// One episode of the lookahead policy; returns its outcome, its return, and the
+/// decisions it changed of those it took.
 fn episode(
     sc: &Arc<Scenario>,
     order: &[MacroAction; N_MACRO],
     depth: u32,
     seed: u64,
-) -> (Outcome, u32, u32) {
+) -> (Outcome, f32, u32, u32) {
     let opts = EnvOptions {
         blue: Control::Agents,
         red: Control::Expert,
@@ -128,13 +129,20 @@ fn episode(
     let mut env = Env::new(sc.clone(), opts).unwrap_or_else(|e| fail(&e.to_string()));
     let mut obs = env.reset(seed).unwrap_or_else(|e| fail(&e.to_string()));
     let mut counts = (0, 0);
+    let mut ret = 0.0;
     loop {
         let decisions = choose(&env, &obs, order, depth, &mut counts);
         let out = env
             .step(&decisions)
             .unwrap_or_else(|e| fail(&e.to_string()));
+        ret += out.reward;
         if out.done {
-            return (out.outcome.unwrap_or(Outcome::Draw), counts.0, counts.1);
+            return (
+                out.outcome.unwrap_or(Outcome::Draw),
+                ret,
+                counts.0,
+                counts.1,
+            );
         }
         obs = out.observation;
     }
@@ -173,7 +181,7 @@ fn main() {
         fail("BASE is the four macro-action digits 0-3 in order of preference, for example 3201");
     }
     let order: [MacroAction; N_MACRO] = [actions[0], actions[1], actions[2], actions[3]];
-    let results: Vec<(Outcome, u32, u32)> = (0..episodes)
+    let results: Vec<(Outcome, f32, u32, u32)> = (0..episodes)
         .into_par_iter()
         .map(|k| episode(&sc, &order, depth, layout_seed(k)))
         .collect();
@@ -183,11 +191,12 @@ fn main() {
         count(Outcome::Draw),
         count(Outcome::Loss),
     );
-    let changed: u32 = results.iter().map(|r| r.1).sum();
-    let total: u32 = results.iter().map(|r| r.2).sum();
+    let mean_return = results.iter().map(|r| f64::from(r.1)).sum::<f64>() / episodes as f64;
+    let changed: u32 = results.iter().map(|r| r.2).sum();
+    let total: u32 = results.iter().map(|r| r.3).sum();
     let names: Vec<&str> = order.iter().map(|a| a.name()).collect();
     println!(
-        "{scale} lookahead of depth {depth} over {}: {w} wins, {d} draws, {l} losses (win rate {:.1} %); changed {changed} of {total} decisions",
+        "{scale} lookahead of depth {depth} over {}: {w} wins, {d} draws, {l} losses (win rate {:.1} %), mean return {mean_return:.1}; changed {changed} of {total} decisions",
         names.join(" > "),
         100.0 * w as f64 / episodes as f64
     );
