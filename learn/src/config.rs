@@ -127,6 +127,10 @@ pub struct TrainConfig {
     pub episodes: u64,
     pub gamma: f32,
     pub gamma_tau: bool,
+    /// Lambda of TD(lambda) targets over each sampled sequence (0: one-step targets).
+    /// Absent in checkpoints written before it existed: 0.
+    #[serde(default)]
+    pub td_lambda: f32,
     pub batch: usize,
     pub seq_len: usize,
     pub lr: f64,
@@ -201,6 +205,7 @@ impl Validate for LearnConfig {
         let t = &self.train;
         check_range("train.episodes", t.episodes, 1, 10_000_000, false)?;
         check_range("train.gamma", t.gamma, 0.0, 1.0, false)?;
+        check_range("train.td_lambda", t.td_lambda, 0.0, 1.0, false)?;
         check_range("train.batch", t.batch, 1, 4096, false)?;
         check_range("train.seq_len", t.seq_len, 1, 1000, false)?;
         check_range("train.lr", t.lr, 0.0, 1.0, true)?;

@@ -252,17 +252,18 @@ impl Learner {
             .bool_not()
             .float();
         let valid = bools(&batch.valid, [b, steps], dev).narrow(1, 0, t).float();
-        let y = (reward.clone() + discount.clone() * not_done.clone() * tq_tot.narrow(1, 1, t))
-            .detach();
+        let cont = discount * not_done; // gamma^tau (1 - done), [b, t]
+        let lambda = tr.td_lambda;
+        let y = lambda_targets(reward.clone(), cont.clone(), tq_tot, lambda).detach();
         let td = (q_tot.narrow(1, 0, t) - y) * valid.clone();
         let count = valid.clone().sum().clamp_min(1.0);
         let td_loss = td.powi_scalar(2).sum() / count;
 
         // 4. Per-agent loss for the agents that decided.
         let dec_t = decided.narrow(1, 0, t).float() * valid.unsqueeze_dim::<3>(2);
-        let y_i = (reward.unsqueeze_dim::<3>(2)
-            + (discount * not_done).unsqueeze_dim::<3>(2) * tq_next.narrow(1, 1, t))
-        .detach();
+        let per_agent = |x: Tensor<2>| x.unsqueeze_dim::<3>(2).expand([b, t, n]);
+        let y_i =
+            lambda_targets(per_agent(reward), per_agent(cont), tq_next.clone(), lambda).detach();
         let td_i = (q_taken.narrow(1, 0, t) - y_i) * dec_t.clone();
         let agent_loss = td_i.powi_scalar(2).sum() / dec_t.sum().clamp_min(1.0);
         let loss = td_loss.clone() + agent_loss.clone() * tr.agent_loss_weight;
@@ -292,6 +293,33 @@ impl Learner {
 }
 
 /// Collects every float parameter, flattened, by id.
+/// Targets over a sequence of T points, from the rewards R_k and continuations
+/// c_k = gamma^tau_k (1 - done_k) of points 0..T and the target values Q'_k of points
+/// 0..=T (dim 1): G_k = R_k + c_k ((1 - lambda) Q'_{k+1} + lambda G_{k+1}), G_T = Q'_T.
+/// lambda = 0 gives the one-step targets y_k = R_k + c_k Q'_{k+1}; a done point cuts
+/// the sum there, so the padding after an episode's end never reaches a target.
+fn lambda_targets<const D: usize>(
+    reward: Tensor<D>,
+    cont: Tensor<D>,
+    next_q: Tensor<D>,
+    lambda: f32,
+) -> Tensor<D> {
+    let t = reward.dims()[1];
+    if lambda == 0.0 {
+        return reward + cont * next_q.narrow(1, 1, t);
+    }
+    let mut g = next_q.clone().narrow(1, t, 1);
+    let mut out = Vec::with_capacity(t);
+    for k in (0..t).rev() {
+        let q = next_q.clone().narrow(1, k + 1, 1);
+        g = reward.clone().narrow(1, k, 1)
+            + cont.clone().narrow(1, k, 1) * (q * (1.0 - lambda) + g * lambda);
+        out.push(g.clone());
+    }
+    out.reverse();
+    Tensor::cat(out, 1)
+}
+
 fn collect_params<M: Module>(module: &M) -> HashMap<ParamId, Tensor<1>> {
     struct Collect(HashMap<ParamId, Tensor<1>>);
     impl ModuleVisitor for Collect {
@@ -373,4 +401,48 @@ pub fn clip_global_norm<M: Module>(module: &M, grads: &mut GradientsParams, max_
         module.visit(&mut scale);
     }
     norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lambda_targets;
+    use burn::prelude::*;
+
+    fn row(v: &[f32]) -> Tensor<2> {
+        Tensor::from_data(TensorData::new(v.to_vec(), [1, v.len()]), &Device::flex())
+    }
+
+    fn values(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().try_to_vec::<f32>().unwrap()
+    }
+
+    fn close(a: &[f32], b: &[f32]) {
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() < 1e-5, "{a:?} != {b:?}");
+        }
+    }
+
+    #[test]
+    fn lambda_targets_are_one_step_at_zero_and_cut_at_done() {
+        let (r, c, q) = ([1.0, 2.0, 3.0], [0.5, 0.5, 0.5], [9.0, 10.0, 20.0, 40.0]);
+        // lambda 0: R_k + c_k Q'_{k+1}.
+        let one = values(lambda_targets(row(&r), row(&c), row(&q), 0.0));
+        close(&one, &[6.0, 12.0, 23.0]);
+        // lambda 1: discounted rewards to the end, bootstrapped from Q'_T only.
+        let all = values(lambda_targets(row(&r), row(&c), row(&q), 1.0));
+        close(
+            &all,
+            &[1.0 + 0.5 * (2.0 + 0.5 * 23.0), 2.0 + 0.5 * 23.0, 23.0],
+        );
+        // lambda 0.5 mixes the two recursively.
+        let g2 = 3.0 + 0.5 * 40.0;
+        let g1 = 2.0 + 0.5 * (0.5 * 20.0 + 0.5 * g2);
+        let g0 = 1.0 + 0.5 * (0.5 * 10.0 + 0.5 * g1);
+        let half = values(lambda_targets(row(&r), row(&c), row(&q), 0.5));
+        close(&half, &[g0, g1, g2]);
+        // A done point (c = 0) cuts the sum: what follows it never reaches earlier targets.
+        let cut = values(lambda_targets(row(&r), row(&[0.5, 0.0, 0.5]), row(&q), 1.0));
+        close(&cut, &[1.0 + 0.5 * 2.0, 2.0, 23.0]);
+    }
 }
