@@ -5,8 +5,8 @@
 //!
 //! `cargo run --release -p swarm-sim --example heuristic -- v4 3201` ("always chase").
 
-use swarm_sim::rollout::{play_episode, BlueKind};
-use swarm_sim::{scenario_from, MacroAction, Outcome, N_MACRO};
+use swarm_sim::rollout::{parse_preference, play_episode, BlueKind};
+use swarm_sim::{scenario_from, Outcome};
 
 fn fail(message: &str) -> ! {
     eprintln!("error: {message}");
@@ -19,18 +19,7 @@ fn main() {
         fail("usage: heuristic SCALE ORDER (for example: heuristic v4 3201)");
     };
     let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
-    let actions: Vec<MacroAction> = order
-        .chars()
-        .filter_map(|c| c.to_digit(10))
-        .filter_map(|d| MacroAction::from_index(d as usize))
-        .collect();
-    let mut sorted: Vec<usize> = actions.iter().map(|a| a.index()).collect();
-    sorted.sort_unstable();
-    sorted.dedup();
-    if actions.len() != N_MACRO || sorted.len() != N_MACRO {
-        fail("ORDER is the four macro-action digits 0-3 in order of preference, for example 3201");
-    }
-    let order: [MacroAction; N_MACRO] = [actions[0], actions[1], actions[2], actions[3]];
+    let order = parse_preference(order).unwrap_or_else(|e| fail(&e));
     let (mut w, mut d, mut l) = (0, 0, 0);
     for e in 0..400u64 {
         let (s, _) = play_episode(&sc, BlueKind::Prefer(order), e, 200_000 + e, false)

@@ -21,6 +21,7 @@
 use rayon::prelude::*;
 use std::sync::Arc;
 use swarm_sim::batch::episode_seed;
+use swarm_sim::rollout::{parse_preference, preferred};
 use swarm_sim::{
     scenario_from, Control, Env, EnvOptions, MacroAction, Observation, Outcome, Scenario, N_MACRO,
 };
@@ -30,18 +31,9 @@ fn fail(message: &str) -> ! {
     std::process::exit(2)
 }
 
-/// The base policy's choice among the available macro-actions.
-fn base(order: &[MacroAction; N_MACRO], avail: &[bool; N_MACRO]) -> MacroAction {
-    order
-        .iter()
-        .copied()
-        .find(|a| avail[a.index()])
-        .unwrap_or(MacroAction::Search)
-}
-
 fn base_decisions(order: &[MacroAction; N_MACRO], obs: &Observation) -> Vec<Option<MacroAction>> {
     (0..obs.must_decide.len())
-        .map(|i| obs.must_decide[i].then(|| base(order, &obs.avail[i])))
+        .map(|i| obs.must_decide[i].then(|| preferred(order, &obs.avail[i])))
         .collect()
 }
 
@@ -169,18 +161,7 @@ fn main() {
         None => 200_000 + k,
     };
     let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
-    let actions: Vec<MacroAction> = order
-        .chars()
-        .filter_map(|c| c.to_digit(10))
-        .filter_map(|d| MacroAction::from_index(d as usize))
-        .collect();
-    let mut sorted: Vec<usize> = actions.iter().map(|a| a.index()).collect();
-    sorted.sort_unstable();
-    sorted.dedup();
-    if actions.len() != N_MACRO || sorted.len() != N_MACRO {
-        fail("BASE is the four macro-action digits 0-3 in order of preference, for example 3201");
-    }
-    let order: [MacroAction; N_MACRO] = [actions[0], actions[1], actions[2], actions[3]];
+    let order = parse_preference(order).unwrap_or_else(|e| fail(&e));
     let results: Vec<(Outcome, f32, u32, u32)> = (0..episodes)
         .into_par_iter()
         .map(|k| episode(&sc, &order, depth, layout_seed(k)))

@@ -11,7 +11,7 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use swarm_sim::rollout::random_valid;
+use swarm_sim::rollout::{preferred, random_valid};
 use swarm_sim::{scenario_from, Control, Env, EnvOptions, MacroAction, Outcome};
 
 fn fail(message: &str) -> ! {
@@ -47,10 +47,7 @@ fn play(scale: &str, episodes: u64, first: MacroAction, teammates_random: bool) 
                             _ if teammates_random => return random_valid(avail, &mut rng),
                             _ => [Chase, Support, Search, Escape],
                         };
-                        order
-                            .into_iter()
-                            .find(|a| avail[a.index()])
-                            .unwrap_or(Search)
+                        preferred(&order, avail)
                     })
                 })
                 .collect();

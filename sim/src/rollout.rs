@@ -27,14 +27,45 @@ impl BlueKind {
     /// decisions through the env (random or a preference).
     fn choose(&self, avail: &[bool; N_MACRO], rng: &mut impl Rng) -> MacroAction {
         match self {
-            BlueKind::Prefer(order) => order
-                .iter()
-                .copied()
-                .find(|a| avail[a.index()])
-                .unwrap_or(MacroAction::Search),
+            BlueKind::Prefer(order) => preferred(order, avail),
             _ => random_valid(avail, rng),
         }
     }
+}
+
+/// The first available macro-action of `order` (search if none is).
+pub fn preferred(order: &[MacroAction; N_MACRO], avail: &[bool; N_MACRO]) -> MacroAction {
+    order
+        .iter()
+        .copied()
+        .find(|a| avail[a.index()])
+        .unwrap_or(MacroAction::Search)
+}
+
+/// A preference order written as the four distinct macro-action digits, most
+/// preferred first (0 search, 1 escape, 2 support, 3 chase): "3201" is "always chase".
+pub fn parse_preference(digits: &str) -> Result<[MacroAction; N_MACRO], String> {
+    let bad = || {
+        format!(
+            "`{digits}`: a preference is the four macro-action digits 0-3 in order, for example 3201"
+        )
+    };
+    let actions: Vec<MacroAction> = digits
+        .chars()
+        .map(|c| {
+            c.to_digit(10)
+                .and_then(|d| MacroAction::from_index(d as usize))
+        })
+        .collect::<Option<_>>()
+        .ok_or_else(bad)?;
+    let order: [MacroAction; N_MACRO] = actions.try_into().map_err(|_| bad())?;
+    let mut seen = [false; N_MACRO];
+    for a in order {
+        if std::mem::replace(&mut seen[a.index()], true) {
+            return Err(bad());
+        }
+    }
+    Ok(order)
 }
 
 /// The result of one episode.
@@ -105,5 +136,25 @@ pub fn play_episode(
             return Ok((summary, env.take_recording()));
         }
         obs = out.observation;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn preferences_parse_from_four_distinct_digits() {
+        use MacroAction::{Chase, Escape, Search, Support};
+        assert_eq!(
+            parse_preference("3201"),
+            Ok([Chase, Support, Search, Escape])
+        );
+        for bad in ["", "320", "32011", "3301", "3204", "32a1"] {
+            assert!(parse_preference(bad).is_err(), "{bad:?} was accepted");
+        }
+        let avail = [true, false, false, true];
+        assert_eq!(preferred(&[Chase, Support, Search, Escape], &avail), Chase);
+        assert_eq!(preferred(&[Escape, Support, Search, Chase], &avail), Search);
     }
 }
