@@ -292,7 +292,6 @@ impl Learner {
     }
 }
 
-/// Collects every float parameter, flattened, by id.
 /// Targets over a sequence of T points, from the rewards R_k and continuations
 /// c_k = gamma^tau_k (1 - done_k) of points 0..T and the target values Q'_k of points
 /// 0..=T (dim 1): G_k = R_k + c_k ((1 - lambda) Q'_{k+1} + lambda G_{k+1}), G_T = Q'_T.
@@ -320,6 +319,7 @@ fn lambda_targets<const D: usize>(
     Tensor::cat(out, 1)
 }
 
+/// Collects every float parameter, flattened, by id.
 fn collect_params<M: Module>(module: &M) -> HashMap<ParamId, Tensor<1>> {
     struct Collect(HashMap<ParamId, Tensor<1>>);
     impl ModuleVisitor for Collect {
