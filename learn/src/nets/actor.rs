@@ -5,7 +5,7 @@
 //! Rows the agent does not see are masked out of the attention; the output at token 0
 //! is the new hidden state h_k, and Q(tau, .) = h_k W_u.
 
-use super::Encoder;
+use super::{tokenwise, Encoder};
 use crate::config::NetworkConfig;
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
@@ -45,7 +45,10 @@ impl TransformerActor {
         let hidden_pad =
             Tensor::<2, Bool>::from_data(TensorData::new(vec![false; b], [b, 1]), &obs.device());
         let pad = Tensor::cat(vec![hidden_pad, unseen], 1);
-        let tokens = Tensor::cat(vec![h.unsqueeze_dim::<3>(1), self.embed.forward(obs)], 1);
+        let tokens = Tensor::cat(
+            vec![h.unsqueeze_dim::<3>(1), tokenwise(&self.embed, obs)],
+            1,
+        );
         // Only token 0 is read, so the last block computes only token 0.
         let h_new = self
             .encoder

@@ -19,6 +19,20 @@ use burn::tensor::activation::{relu, softmax};
 /// The score given to masked keys before the softmax (burn's `min_float`).
 const MASKED_SCORE: f32 = -1.0e4;
 
+/// `linear` applied to every token of `x` [B, T, i] as one [B T, i] x [i, o] matmul.
+///
+/// burn 0.22.1's `Linear` keeps a 3-D input batched (one small gemm of T rows per
+/// sample) unless merging the batches makes the output "closer to square", which a
+/// tall [B T, o] output never is; gemm's AVX-512 kernel computes 64-row tiles, so T =
+/// 25 rows per call wastes most of each tile. Flattening gives one tall gemm, and
+/// burn's backward of a 2-D linear is 2-D as well.
+pub fn tokenwise(linear: &Linear, x: Tensor<3>) -> Tensor<3> {
+    let [b, t, i] = x.dims();
+    let y = linear.forward(x.reshape([b * t, i]));
+    let o = y.dims()[1];
+    y.reshape([b, t, o])
+}
+
 #[derive(Module, Debug)]
 pub struct Encoder {
     pub blocks: Vec<Block>,
@@ -96,13 +110,11 @@ impl Block {
         let split = |y: Tensor<3>, len| y.reshape([b, len, heads, d_k]).swap_dims(1, 2);
         // The 1/sqrt(d_k) scale goes on the queries, the smaller tensor.
         let q = split(
-            self.query
-                .forward(x_q.clone())
-                .mul_scalar(1.0 / (d_k as f32).sqrt()),
+            tokenwise(&self.query, x_q.clone()).mul_scalar(1.0 / (d_k as f32).sqrt()),
             queries,
         );
-        let k = split(self.key.forward(x.clone()), t);
-        let v = split(self.value.forward(x), t);
+        let k = split(tokenwise(&self.key, x.clone()), t);
+        let v = split(tokenwise(&self.value, x), t);
         let mut scores = q.matmul(k.swap_dims(2, 3)); // [B, heads, queries, T]
         if let Some(pad) = pad {
             scores = scores.mask_fill(pad, MASKED_SCORE);
@@ -111,10 +123,8 @@ impl Block {
             .matmul(v)
             .swap_dims(1, 2)
             .reshape([b, queries, d]);
-        let x = self.norm_1.forward(x_q + self.output.forward(context));
-        let ff = self
-            .ff_outer
-            .forward(relu(self.ff_inner.forward(x.clone())));
+        let x = self.norm_1.forward(x_q + tokenwise(&self.output, context));
+        let ff = tokenwise(&self.ff_outer, relu(tokenwise(&self.ff_inner, x.clone())));
         self.norm_2.forward(x + ff)
     }
 }

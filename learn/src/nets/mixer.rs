@@ -6,7 +6,7 @@
 //! w_W2|, b2 = ReLU(linear(output at w_b2)); Q_tot = ELU(Q W1 + b1) W2 + b2, monotone
 //! in every Q_i because W1 and W2 are non-negative and ELU is increasing.
 
-use super::Encoder;
+use super::{tokenwise, Encoder};
 use crate::config::NetworkConfig;
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
@@ -44,14 +44,14 @@ impl TransformerMixer {
         state: Tensor<3>,
     ) -> (Tensor<1>, Tensor<3>) {
         let [b, n] = q.dims();
-        let tokens = Tensor::cat(vec![h, hyper, self.state_embed.forward(state)], 1);
+        let tokens = Tensor::cat(vec![h, hyper, tokenwise(&self.state_embed, state)], 1);
         // The state tokens' outputs are not read: the last block computes the agent
         // and hyper tokens only.
         let out = self.encoder.forward(tokens, None, n + HYPER_TOKENS);
         let w1 = out.clone().narrow(1, 0, n).abs(); // [B, N, d]
         let b1 = out.clone().narrow(1, n, 1); // [B, 1, d]
         let w2 = out.clone().narrow(1, n + 1, 1).abs(); // [B, 1, d]
-        let b2 = relu(self.b2_head.forward(out.clone().narrow(1, n + 2, 1))); // [B, 1, 1]
+        let b2 = relu(tokenwise(&self.b2_head, out.clone().narrow(1, n + 2, 1))); // [B, 1, 1]
         let hidden = elu(q.unsqueeze_dim::<3>(1).matmul(w1) + b1, 1.0); // [B, 1, d]
         let q_tot = (hidden * w2).sum_dim(2) + b2; // [B, 1, 1]
         let next_hyper = out.narrow(1, n, HYPER_TOKENS);

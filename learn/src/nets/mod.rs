@@ -5,4 +5,4 @@ pub mod actor;
 pub mod encoder;
 pub mod mixer;
 
-pub use encoder::Encoder;
+pub use encoder::{tokenwise, Encoder};
