@@ -20,8 +20,8 @@ use burn::tensor::activation::{relu, softmax};
 /// weight is exactly 0. burn's encoder uses its `min_float`, -1e4, whose weight
 /// exp(-1e4 - max) underflows to exactly 0 in f32 as well, so the outputs are the same
 /// bit for bit; but glibc's `expf` takes its slow underflow path (which sets `errno`)
-/// for every such score, about a tenth of a V12 train step, and returns 0 for minus
-/// infinity at once. Token 0 (the hidden state) is never masked, so the row maximum
+/// for every such score (5-7 % of a V12 train step, docs/benchmarks.md, session 5),
+/// and returns 0 for minus infinity at once. Token 0 (the hidden state) is never masked, so the row maximum
 /// stays finite.
 const MASKED_SCORE: f32 = f32::NEG_INFINITY;
 
