@@ -262,8 +262,7 @@ impl Learner {
         // 4. Per-agent loss for the agents that decided.
         let dec_t = decided.narrow(1, 0, t).float() * valid.unsqueeze_dim::<3>(2);
         let per_agent = |x: Tensor<2>| x.unsqueeze_dim::<3>(2).expand([b, t, n]);
-        let y_i =
-            lambda_targets(per_agent(reward), per_agent(cont), tq_next.clone(), lambda).detach();
+        let y_i = lambda_targets(per_agent(reward), per_agent(cont), tq_next, lambda).detach();
         let td_i = (q_taken.narrow(1, 0, t) - y_i) * dec_t.clone();
         let agent_loss = td_i.powi_scalar(2).sum() / dec_t.sum().clamp_min(1.0);
         let loss = td_loss.clone() + agent_loss.clone() * tr.agent_loss_weight;
