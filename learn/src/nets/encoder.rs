@@ -18,11 +18,11 @@ use burn::tensor::activation::{relu, softmax};
 
 /// The score given to masked keys before the softmax: minus infinity, so their
 /// weight is exactly 0. burn's encoder uses its `min_float`, -1e4, whose weight
-/// exp(-1e4 - max) underflows to exactly 0 in f32 as well, so the outputs are the same
-/// bit for bit; but glibc's `expf` takes its slow underflow path (which sets `errno`)
-/// for every such score (5-7 % of a V12 train step, docs/benchmarks.md, session 5),
-/// and returns 0 for minus infinity at once. Token 0 (the hidden state) is never masked, so the row maximum
-/// stays finite.
+/// underflows to exactly 0 in f32 as well; but while the softmax ran on glibc's
+/// `expf`, every such score took its slow underflow path, which sets `errno` (5-7 %
+/// of a V12 train step, docs/benchmarks.md, session 5). The softmax now runs on
+/// vendor/burn-flex's SIMD exp, which gives 0 for both. Token 0 (the hidden state)
+/// is never masked, so the row maximum stays finite.
 const MASKED_SCORE: f32 = f32::NEG_INFINITY;
 
 /// `linear` applied to every token of `x` [B, T, i] as one [B T, i] x [i, o] matmul.
