@@ -180,3 +180,63 @@ fn the_encoder_matches_burns_transformer_encoder() {
         }
     }
 }
+
+/// burn's softmax on the autodiff backend (one node with a closed-form backward, from
+/// vendor/burn-autodiff) gives the values and the gradients of softmax written out
+/// as exp(x - max) / sum, masked scores included.
+#[test]
+fn softmax_and_its_gradient_match_the_decomposed_softmax() {
+    use burn::tensor::activation::softmax;
+    let device = Device::flex().autodiff();
+    device.seed(13);
+    let shape = [3, 4, 5, 25];
+    let n: usize = shape.iter().product();
+    let x = Tensor::<4>::random(shape, Distribution::Normal(0.0, 3.0), &device).require_grad();
+    // Mask a third of the keys, never key 0 (as the actor never masks its own h).
+    let mask: Vec<bool> = (0..n).map(|i| i % 25 != 0 && (i * 7) % 3 == 0).collect();
+    let mask = Tensor::<4, Bool>::from_data(TensorData::new(mask.clone(), shape), &device);
+    let w = Tensor::<4>::random(shape, Distribution::Normal(0.0, 1.0), &device);
+    let run = |decomposed: bool| {
+        let scores = x.clone().mask_fill(mask.clone(), f32::NEG_INFINITY);
+        let y = if decomposed {
+            let max = scores.clone().detach().max_dim(3);
+            let e = (scores - max).exp();
+            e.clone() / e.sum_dim(3)
+        } else {
+            softmax(scores, 3)
+        };
+        let grads = (y.clone() * w.clone()).sum().backward();
+        let g = x
+            .grad(&grads)
+            .unwrap()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        (y.into_data().try_to_vec::<f32>().unwrap(), g)
+    };
+    let (y_fused, g_fused) = run(false);
+    let (y_ref, g_ref) = run(true);
+    let masked: Vec<bool> = mask.into_data().try_to_vec::<bool>().unwrap();
+    for i in 0..n {
+        if masked[i] {
+            assert_eq!((y_fused[i], g_fused[i]), (0.0, 0.0), "masked score {i}");
+        } else {
+            assert!(
+                (y_fused[i] - y_ref[i]).abs() < 1e-6,
+                "y[{i}]: {} vs {}",
+                y_fused[i],
+                y_ref[i]
+            );
+            assert!(
+                (g_fused[i] - g_ref[i]).abs() < 1e-5,
+                "dy/dx[{i}]: {} vs {}",
+                g_fused[i],
+                g_ref[i]
+            );
+        }
+    }
+    assert!(
+        g_fused.iter().any(|g| g.abs() > 1e-3),
+        "the gradient is not trivially zero"
+    );
+}
