@@ -12,6 +12,11 @@ fn cfg() -> LearnConfig {
     LearnConfig::load("ours", &[]).unwrap()
 }
 
+/// A tensor's values, row-major.
+fn floats<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap()
+}
+
 #[test]
 fn q_tot_is_monotone_in_every_agent_q() {
     let device = Device::flex().autodiff();
@@ -28,12 +33,7 @@ fn q_tot_is_monotone_in_every_agent_q() {
         let s = Tensor::<3>::random([b, rows, 5], Distribution::Uniform(-1.0, 1.0), &device);
         let (q_tot, _) = mixer.forward(q.clone(), h, hyper, s);
         let grads = q_tot.sum().backward();
-        let g = q
-            .grad(&grads)
-            .unwrap()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
+        let g = floats(q.grad(&grads).unwrap());
         assert_eq!(g.len(), b * n);
         assert!(
             g.iter().all(|v| *v >= 0.0),
@@ -206,13 +206,7 @@ fn softmax_and_its_gradient_match_the_decomposed_softmax() {
             softmax(scores, 3)
         };
         let grads = (y.clone() * w.clone()).sum().backward();
-        let g = x
-            .grad(&grads)
-            .unwrap()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
-        (y.into_data().try_to_vec::<f32>().unwrap(), g)
+        (floats(y), floats(x.grad(&grads).unwrap()))
     };
     let (y_fused, g_fused) = run(false);
     let (y_ref, g_ref) = run(true);
