@@ -21,9 +21,9 @@
 use rayon::prelude::*;
 use std::sync::Arc;
 use swarm_sim::batch::episode_seed;
-use swarm_sim::rollout::{parse_preference, preferred};
+use swarm_sim::rollout::{parse_preference, play_out, preferred};
 use swarm_sim::{
-    scenario_from, Control, Env, EnvOptions, MacroAction, Observation, Outcome, Scenario, N_MACRO,
+    scenario_from, Env, EnvOptions, MacroAction, Observation, Outcome, Scenario, N_MACRO,
 };
 
 fn fail(message: &str) -> ! {
@@ -39,12 +39,7 @@ fn base_decisions(order: &[MacroAction; N_MACRO], obs: &Observation) -> Vec<Opti
 
 /// Value of an outcome and return, comparable with `>`.
 fn score(outcome: Outcome, ret: f32) -> (i32, f32) {
-    let o = match outcome {
-        Outcome::Win => 2,
-        Outcome::Draw => 1,
-        Outcome::Loss => 0,
-    };
-    (o, ret)
+    (outcome.rank(), ret)
 }
 
 /// Steps `env` with `first`, then plays to the end with the lookahead of `depth`
@@ -55,16 +50,10 @@ fn playout(
     order: &[MacroAction; N_MACRO],
     depth: u32,
 ) -> (Outcome, f32) {
-    let mut ret = 0.0;
-    let mut decisions = first.to_vec();
-    loop {
-        let out = env.step(&decisions).expect("valid decisions");
-        ret += out.reward;
-        if out.done {
-            return (out.outcome.unwrap_or(Outcome::Draw), ret);
-        }
-        decisions = choose(&env, &out.observation, order, depth, &mut (0, 0));
-    }
+    play_out(&mut env, first, |env, obs| {
+        choose(env, obs, order, depth, &mut (0, 0))
+    })
+    .expect("valid decisions")
 }
 
 /// The decisions of the lookahead of `depth` at the current step of `env`: the base
@@ -113,31 +102,17 @@ fn episode(
     depth: u32,
     seed: u64,
 ) -> (Outcome, f32, u32, u32) {
-    let opts = EnvOptions {
-        blue: Control::Agents,
-        red: Control::Expert,
-        record: false,
-    };
-    let mut env = Env::new(sc.clone(), opts).unwrap_or_else(|e| fail(&e.to_string()));
-    let mut obs = env.reset(seed).unwrap_or_else(|e| fail(&e.to_string()));
+    // Blue agents against the red expert, no recording.
+    let mut env =
+        Env::new(sc.clone(), EnvOptions::default()).unwrap_or_else(|e| fail(&e.to_string()));
+    let obs = env.reset(seed).unwrap_or_else(|e| fail(&e.to_string()));
     let mut counts = (0, 0);
-    let mut ret = 0.0;
-    loop {
-        let decisions = choose(&env, &obs, order, depth, &mut counts);
-        let out = env
-            .step(&decisions)
-            .unwrap_or_else(|e| fail(&e.to_string()));
-        ret += out.reward;
-        if out.done {
-            return (
-                out.outcome.unwrap_or(Outcome::Draw),
-                ret,
-                counts.0,
-                counts.1,
-            );
-        }
-        obs = out.observation;
-    }
+    let first = choose(&env, &obs, order, depth, &mut counts);
+    let (outcome, ret) = play_out(&mut env, &first, |env, obs| {
+        choose(env, obs, order, depth, &mut counts)
+    })
+    .unwrap_or_else(|e| fail(&e.to_string()));
+    (outcome, ret, counts.0, counts.1)
 }
 
 fn main() {

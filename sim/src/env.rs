@@ -50,6 +50,15 @@ impl Outcome {
             Outcome::Loss => "loss",
         }
     }
+
+    /// Win 2, draw 1, loss 0: outcomes ordered by what blue prefers.
+    pub fn rank(self) -> i32 {
+        match self {
+            Outcome::Win => 2,
+            Outcome::Draw => 1,
+            Outcome::Loss => 0,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -2,7 +2,7 @@
 //! valid macro-actions, or a fixed preference among them): what `swarm sim`, the
 //! calibration tests, the heuristic yardstick and benchmarks play.
 
-use crate::env::{Control, Env, EnvOptions, Outcome};
+use crate::env::{Control, Env, EnvOptions, Observation, Outcome};
 use crate::macro_action::{MacroAction, N_MACRO};
 use crate::record::Recording;
 use crate::state::Scenario;
@@ -139,6 +139,27 @@ pub fn play_episode(
     }
 }
 
+/// Plays `env` to the end of its episode: `first` at the current step, then what
+/// `policy` decides from the env and its new observation at every later step.
+/// Returns the outcome and blue's return from the current step on. This is what a
+/// lookahead's playouts and a scripted blue policy share.
+pub fn play_out(
+    env: &mut Env,
+    first: &[Option<MacroAction>],
+    mut policy: impl FnMut(&Env, &Observation) -> Vec<Option<MacroAction>>,
+) -> Result<(Outcome, f32), SimError> {
+    let mut ret = 0.0;
+    let mut decisions = first.to_vec();
+    loop {
+        let out = env.step(&decisions)?;
+        ret += out.reward;
+        if out.done {
+            return Ok((out.outcome.unwrap_or(Outcome::Draw), ret));
+        }
+        decisions = policy(env, &out.observation);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -156,5 +177,28 @@ mod tests {
         let avail = [true, false, false, true];
         assert_eq!(preferred(&[Chase, Support, Search, Escape], &avail), Chase);
         assert_eq!(preferred(&[Escape, Support, Search, Chase], &avail), Search);
+    }
+
+    #[test]
+    fn play_out_under_a_preference_replays_play_episode() {
+        let sc = crate::scenario_from("v4", "paper", None, &[]).unwrap();
+        let order = parse_preference("3201").unwrap();
+        let policy = |obs: &Observation| -> Vec<Option<MacroAction>> {
+            (0..obs.must_decide.len())
+                .map(|i| obs.must_decide[i].then(|| preferred(&order, &obs.avail[i])))
+                .collect()
+        };
+        for seed in [3, 4] {
+            let (summary, _) = play_episode(&sc, BlueKind::Prefer(order), 0, seed, false).unwrap();
+            let mut env = Env::new(sc.clone(), EnvOptions::default()).unwrap();
+            let obs = env.reset(seed).unwrap();
+            let (outcome, ret) = play_out(&mut env, &policy(&obs), |_, o| policy(o)).unwrap();
+            assert_eq!(
+                (outcome, ret),
+                (summary.outcome, summary.ret),
+                "seed {seed}"
+            );
+            assert!(env.is_done());
+        }
     }
 }
