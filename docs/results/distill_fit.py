@@ -3,8 +3,9 @@
 
 Reads the CSV of `sim/examples/distill.rs log`, one row per decision at which the
 deciding agent could chase or escape, with the outcome of each choice played out.
-Fits a regression tree of the win gain of escaping over chasing on what the agent
-sees at that moment (its privileged columns left out), reports the gain that
+Fits a regression tree of the win gain of escaping over chasing (or, with
+`--target return`, of the gain in the game's return) on what the agent sees at that
+moment (its privileged columns left out), reports the gain that
 five-fold cross-validation (grouped by episode) expects from escaping where the
 tree predicts a gain, and writes the tree as the node file that
 `distill rule SCALE EPISODES tree:FILE` plays.
@@ -39,11 +40,18 @@ def main() -> None:
     ap.add_argument("--no-time", action="store_true", help="leave out step and previous")
     ap.add_argument("--depth", type=int, default=4)
     ap.add_argument("--min-leaf", type=int, default=200)
+    ap.add_argument(
+        "--target",
+        choices=["win", "return"],
+        default="win",
+        help="fit the gain in wins (default) or in the game's return, the learner's objective",
+    )
     args = ap.parse_args()
 
     d = pd.read_csv(args.csv)
     d = d[(d.escape_outcome >= 0) & (d.chase_outcome >= 0)]
-    gain = ((d.escape_outcome == 2).astype(int) - (d.chase_outcome == 2).astype(int)).values
+    wins = ((d.escape_outcome == 2).astype(int) - (d.chase_outcome == 2).astype(int)).values
+    gain = wins if args.target == "win" else (d.escape_return - d.chase_return).values
     drop = PRIVILEGED | (TIME if args.no_time else set())
     features = [c for c in COLUMNS if c not in drop]
     x = d[features].values
@@ -61,12 +69,12 @@ def main() -> None:
     per_decision = len(d) / episodes
     print(
         f"{len(d)} decisions in {episodes} episodes ({per_decision:.1f} per episode); "
-        f"escaping instead of chasing: win gain {gain.mean():+.3f} on average, "
-        f"{np.maximum(gain, 0).mean() * per_decision:+.3f} wins per episode with foresight"
+        f"escaping instead of chasing: win gain {wins.mean():+.3f} on average, "
+        f"{np.maximum(wins, 0).mean() * per_decision:+.3f} wins per episode with foresight"
     )
     print(
-        f"cross-validated tree: escapes at {picked.mean():.3f} of the decisions, "
-        f"{(gain * picked).mean() * per_decision:+.4f} wins per episode "
+        f"cross-validated tree of the {args.target} gain: escapes at {picked.mean():.3f} "
+        f"of the decisions, {(wins * picked).mean() * per_decision:+.4f} wins per episode "
         "(one deviation at a time from the base rule)"
     )
 
