@@ -1,6 +1,7 @@
 //! Whole episodes with a built-in blue controller (the expert, uniformly random
 //! valid macro-actions, or a fixed preference among them): what `swarm sim`, the
-//! calibration tests, the heuristic yardstick and benchmarks play.
+//! calibration tests, the heuristic yardstick and benchmarks play. `play_out` plays
+//! an env to its end under any policy closure (the lookahead and distill examples).
 
 use crate::env::{Control, Env, EnvOptions, Observation, Outcome};
 use crate::macro_action::{MacroAction, N_MACRO};
