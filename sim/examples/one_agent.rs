@@ -11,8 +11,8 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use swarm_sim::rollout::{preferred, random_valid};
-use swarm_sim::{scenario_from, Control, Env, EnvOptions, MacroAction, Outcome};
+use swarm_sim::rollout::{play_out, preferred, random_valid};
+use swarm_sim::{scenario_from, Env, EnvOptions, MacroAction, Observation, Outcome};
 
 fn fail(message: &str) -> ! {
     eprintln!("error: {message}");
@@ -26,19 +26,15 @@ fn play(scale: &str, episodes: u64, first: MacroAction, teammates_random: bool) 
     let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
     let (mut wins, mut sum, mut sum_sq) = (0u64, 0.0f64, 0.0f64);
     for e in 0..episodes {
-        let opts = EnvOptions {
-            blue: Control::Agents,
-            red: Control::Expert,
-            record: false,
-        };
-        let mut env = Env::new(sc.clone(), opts).unwrap_or_else(|e| fail(&e.to_string()));
-        let mut obs = env
+        // Blue agents against the red expert, no recording.
+        let mut env =
+            Env::new(sc.clone(), EnvOptions::default()).unwrap_or_else(|e| fail(&e.to_string()));
+        let obs = env
             .reset(300_000 + e)
             .unwrap_or_else(|e| fail(&e.to_string()));
         let mut rng = ChaCha8Rng::seed_from_u64(e);
-        let mut ret = 0.0f64;
-        loop {
-            let decisions: Vec<Option<MacroAction>> = (0..obs.must_decide.len())
+        let mut decide = |obs: &Observation| -> Vec<Option<MacroAction>> {
+            (0..obs.must_decide.len())
                 .map(|i| {
                     obs.must_decide[i].then(|| {
                         let avail = &obs.avail[i];
@@ -50,19 +46,15 @@ fn play(scale: &str, episodes: u64, first: MacroAction, teammates_random: bool) 
                         preferred(&order, avail)
                     })
                 })
-                .collect();
-            let out = env
-                .step(&decisions)
-                .unwrap_or_else(|e| fail(&e.to_string()));
-            ret += f64::from(out.reward);
-            if out.done {
-                wins += u64::from(out.outcome == Some(Outcome::Win));
-                sum += ret;
-                sum_sq += ret * ret;
-                break;
-            }
-            obs = out.observation;
-        }
+                .collect()
+        };
+        let first_decisions = decide(&obs);
+        let (outcome, ret) = play_out(&mut env, &first_decisions, |_, obs| decide(obs))
+            .unwrap_or_else(|e| fail(&e.to_string()));
+        let ret = f64::from(ret);
+        wins += u64::from(outcome == Outcome::Win);
+        sum += ret;
+        sum_sq += ret * ret;
     }
     let n = episodes.max(1) as f64;
     let mean = sum / n;
