@@ -151,29 +151,20 @@ impl Features {
         ]
     }
 
+    /// One CSV row in `HEADER`'s order: counts as integers, the distance to 2 and the
+    /// two cosines to 3 decimals.
     fn csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{:.2},{:.3},{:.3},{},{},{},{},{},{},{},{},{},{}",
-            self.step,
-            self.reload,
-            self.vitality,
-            self.enemies_seen,
-            self.allies_seen,
-            self.engaged_allies_seen,
-            self.nearest,
-            self.aim,
-            self.threat,
-            self.nearest_vitality,
-            self.enemy_vitality_seen,
-            self.ally_vitality_seen,
-            self.blue_alive,
-            self.red_alive,
-            self.previous,
-            self.enemies_in_range,
-            self.enemies_aiming,
-            self.allies_near_target,
-            self.nearest_reload
-        )
+        let row: Vec<String> = self
+            .values()
+            .iter()
+            .enumerate()
+            .map(|(k, v)| match k {
+                6 => format!("{v:.2}"),
+                7 | 8 => format!("{v:.3}"),
+                _ => format!("{v}"),
+            })
+            .collect();
+        row.join(",")
     }
 }
 
