@@ -1,0 +1,150 @@
+//! The GPU backend (`--features wgpu`, `--device wgpu`) against the flex CPU backend:
+//! the same weights give the same outputs, the same train step and a monotone mixer,
+//! and a run trained on one device resumes and evaluates on the other.
+//!
+//! Built only with the feature: `cargo test -p swarm-learn --features wgpu --test wgpu`.
+//! Any Vulkan, Metal or DX12 adapter serves, a CPU one included (Mesa's lavapipe,
+//! Debian's `mesa-vulkan-drivers`), so this check runs without a GPU as well;
+//! `benches/gpu_check.sh` runs it with the benchmarks on a machine that has one.
+#![cfg(feature = "wgpu")]
+
+use burn::prelude::*;
+use burn::tensor::Distribution;
+use rand::SeedableRng;
+use swarm_learn::config::LearnConfig;
+use swarm_learn::nets::mixer::TransformerMixer;
+use swarm_learn::policy::Policy;
+use swarm_learn::{RunSpec, Trainer};
+
+fn wgpu() -> Device {
+    swarm_learn::trainer::device("wgpu").unwrap()
+}
+
+fn tiny() -> Vec<String> {
+    [
+        "network.d=16",
+        "network.ff=32",
+        "network.heads=2",
+        "train.batch=4",
+        "train.seq_len=3",
+        "train.updates_per_episode=2",
+        "train.episodes=6",
+        "world.episode_steps=60",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+fn temp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("swarm-wgpu-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// The actor's new hidden states and Q values for every agent of a fixed layout.
+fn actor_output(t: &Trainer) -> Vec<f32> {
+    let policy = Policy::new(&t.learner.nets.actor, t.scenario.rows());
+    let mut env = swarm_sim::Env::new(t.scenario.clone(), Default::default()).unwrap();
+    let obs = env.reset(99).unwrap();
+    let h = vec![0.25f32; t.scenario.n * policy.hidden_size()];
+    let (h2, q) = policy.forward(&h, &obs.obs);
+    h2.into_iter().chain(q).collect()
+}
+
+/// Float agreement between two backends: summation order differs, so not bit for bit.
+fn assert_close(what: &str, a: &[f32], b: &[f32], tol: f32) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths differ");
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(
+            (x - y).abs() <= tol * (1.0 + x.abs().max(y.abs())),
+            "{what}[{k}]: cpu {x} against wgpu {y}"
+        );
+    }
+}
+
+#[test]
+fn a_run_trained_on_wgpu_matches_the_cpu_and_resumes_on_it() {
+    let spec = RunSpec::new("ours", "v2", "paper", 11, &tiny()).unwrap();
+    let mut gpu = Trainer::new(spec, &wgpu()).unwrap();
+    let mut updates = 0;
+    for _ in 0..3 {
+        let m = gpu.train_episode().unwrap();
+        if let Some(loss) = m.loss {
+            assert!(loss.is_finite(), "wgpu loss {loss}");
+            updates += 1;
+        }
+    }
+    assert!(updates > 0, "no train step ran on wgpu");
+    let dir = temp("checkpoint");
+    gpu.save(&dir).unwrap();
+
+    let mut on_cpu = Trainer::resume(&dir, &Device::flex()).unwrap();
+    let mut on_gpu = Trainer::resume(&dir, &wgpu()).unwrap();
+    assert_close(
+        "actor output",
+        &actor_output(&on_cpu),
+        &actor_output(&on_gpu),
+        1e-4,
+    );
+
+    // One train step on the same batch: the same loss, gradient norm and new weights.
+    let t = &on_cpu.learner.cfg.train;
+    let (b, seq) = (t.batch, t.seq_len);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let batch = on_cpu.buffer.sample(b, seq, &mut rng).expect("a batch");
+    let c = on_cpu.learner.train_step(&batch);
+    let g = on_gpu.learner.train_step(&batch);
+    for (name, x, y) in [
+        ("loss", c.loss, g.loss),
+        ("td_loss", c.td_loss, g.td_loss),
+        ("agent_loss", c.agent_loss, g.agent_loss),
+        ("grad_norm", c.grad_norm, g.grad_norm),
+    ] {
+        assert_close(name, &[x], &[y], 1e-3);
+    }
+    assert_close(
+        "actor output after the step",
+        &actor_output(&on_cpu),
+        &actor_output(&on_gpu),
+        1e-3,
+    );
+
+    // The rest of the run continues on the CPU from the GPU's checkpoint.
+    while !on_cpu.is_finished() {
+        let m = on_cpu.train_episode().unwrap();
+        assert!(m.loss.is_none_or(f32::is_finite));
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn the_mixer_is_monotone_on_wgpu() {
+    let device = wgpu().autodiff();
+    device.seed(3);
+    let c = LearnConfig::load("ours", &[]).unwrap();
+    let mixer = TransformerMixer::new(&c.network, 5, &device);
+    let (b, n, d, rows) = (16, 6, c.network.d, 12);
+    for trial in 0..3 {
+        let scale = 1.0 + trial as f64 * 3.0;
+        let q = Tensor::<2>::random([b, n], Distribution::Uniform(-scale, scale), &device)
+            .require_grad();
+        let h = Tensor::<3>::random([b, n, d], Distribution::Normal(0.0, 1.0), &device);
+        let hyper = Tensor::<3>::random([b, 3, d], Distribution::Normal(0.0, 1.0), &device);
+        let s = Tensor::<3>::random([b, rows, 5], Distribution::Uniform(-1.0, 1.0), &device);
+        let (q_tot, _) = mixer.forward(q.clone(), h, hyper, s);
+        let grads = q_tot.sum().backward();
+        let g = q
+            .grad(&grads)
+            .unwrap()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert_eq!(g.len(), b * n);
+        assert!(
+            g.iter().all(|v| *v >= 0.0),
+            "dQ_tot/dQ_i < 0 in trial {trial}"
+        );
+        assert!(g.iter().any(|v| *v > 0.0), "the mixer uses the agents' Q");
+    }
+}
