@@ -16,6 +16,9 @@
 //! DEPTH (default 1) nests it: the playouts of depth d follow the lookahead of depth
 //! d - 1 (depth 0 is the base policy itself), at about 30 times the cost per level.
 //!
+//! With `LOOKAHEAD_OUTCOMES=FILE` it also writes each episode's outcome (2 win,
+//! 1 draw, 0 loss) as one line of digits, as the `distill` and `winnable` examples do.
+//!
 //! `cargo run --release -p swarm-sim --example lookahead -- v4 400 3201 1`
 
 use rayon::prelude::*;
@@ -141,6 +144,13 @@ fn main() {
         .into_par_iter()
         .map(|k| episode(&sc, &order, depth, layout_seed(k)))
         .collect();
+    if let Ok(path) = std::env::var("LOOKAHEAD_OUTCOMES") {
+        let digits: String = results
+            .iter()
+            .map(|r| char::from(b'0' + r.0.rank() as u8))
+            .collect();
+        std::fs::write(&path, digits + "\n").unwrap_or_else(|e| fail(&format!("{path}: {e}")));
+    }
     let count = |o: Outcome| results.iter().filter(|r| r.0 == o).count();
     let (w, d, l) = (
         count(Outcome::Win),
