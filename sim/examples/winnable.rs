@@ -20,7 +20,9 @@
 //! layouts each search wins can be compared and joined.
 //!
 //! Layouts: seeds 200000+ as in the `heuristic` example, or with EVAL_SEED exactly
-//! the layouts of `swarm eval --seed EVAL_SEED` (batches of 10).
+//! the layouts of `swarm eval --seed EVAL_SEED` (batches of 10). Arguments of the
+//! form `key=value` override the `paper` profile as `--set` does (for example
+//! `world.episode_steps=600`), to ask what a change to the game would allow.
 //!
 //! `cargo run --release -p swarm-sim --example winnable -- v4 100 1000 1000`
 
@@ -98,9 +100,9 @@ fn layout(sc: &Arc<Scenario>, seed: u64, tries: u64) -> Found {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let usage =
-        "usage: winnable SCALE EPISODES TRIES [EVAL_SEED] (for example: winnable v4 100 1000 1000)";
+    let (overrides, args): (Vec<String>, Vec<String>) =
+        std::env::args().partition(|a| a.contains('='));
+    let usage = "usage: winnable SCALE EPISODES TRIES [EVAL_SEED] [key=value ...] (for example: winnable v4 100 1000 1000)";
     let (Some(scale), Some(episodes), Some(tries)) = (args.get(1), args.get(2), args.get(3)) else {
         fail(usage);
     };
@@ -116,7 +118,8 @@ fn main() {
         Some(seed) => episode_seed(seed, k / 10 + 1, k % 10),
         None => 200_000 + k,
     };
-    let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
+    let sc =
+        scenario_from(scale, "paper", None, &overrides).unwrap_or_else(|e| fail(&e.to_string()));
     let results: Vec<Found> = (0..episodes)
         .into_par_iter()
         .map(|k| layout(&sc, layout_seed(k), tries))
