@@ -6,6 +6,9 @@ use swarm_learn::checkpoint;
 use swarm_learn::policy::Policy;
 use swarm_learn::{RunSpec, Trainer};
 
+mod common;
+use common::{actor_output, temp};
+
 fn tiny() -> Vec<String> {
     [
         "network.d=16",
@@ -20,21 +23,6 @@ fn tiny() -> Vec<String> {
     .iter()
     .map(|s| s.to_string())
     .collect()
-}
-
-fn actor_output(t: &Trainer) -> Vec<f32> {
-    let policy = Policy::new(&t.learner.nets.actor, t.scenario.rows());
-    let mut env = swarm_sim::Env::new(t.scenario.clone(), Default::default()).unwrap();
-    let obs = env.reset(99).unwrap();
-    let h = vec![0.25f32; t.scenario.n * policy.hidden_size()];
-    let (h2, q) = policy.forward(&h, &obs.obs);
-    h2.into_iter().chain(q).collect()
-}
-
-fn temp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-learn-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 #[test]

@@ -6,7 +6,8 @@ use burn::tensor::Distribution;
 use swarm_learn::config::LearnConfig;
 use swarm_learn::learner::Nets;
 use swarm_learn::nets::actor::TransformerActor;
-use swarm_learn::nets::mixer::TransformerMixer;
+
+mod common;
 
 fn cfg() -> LearnConfig {
     LearnConfig::load("ours", &[]).unwrap()
@@ -19,29 +20,7 @@ fn floats<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 
 #[test]
 fn q_tot_is_monotone_in_every_agent_q() {
-    let device = Device::flex().autodiff();
-    device.seed(3);
-    let c = cfg();
-    let mixer = TransformerMixer::new(&c.network, 5, &device);
-    let (b, n, d, rows) = (16, 6, c.network.d, 12);
-    for trial in 0..5 {
-        let scale = 1.0 + trial as f64 * 3.0;
-        let q = Tensor::<2>::random([b, n], Distribution::Uniform(-scale, scale), &device)
-            .require_grad();
-        let h = Tensor::<3>::random([b, n, d], Distribution::Normal(0.0, 1.0), &device);
-        let hyper = Tensor::<3>::random([b, 3, d], Distribution::Normal(0.0, 1.0), &device);
-        let s = Tensor::<3>::random([b, rows, 5], Distribution::Uniform(-1.0, 1.0), &device);
-        let (q_tot, _) = mixer.forward(q.clone(), h, hyper, s);
-        let grads = q_tot.sum().backward();
-        let g = floats(q.grad(&grads).unwrap());
-        assert_eq!(g.len(), b * n);
-        assert!(
-            g.iter().all(|v| *v >= 0.0),
-            "dQ_tot/dQ_i < 0 in trial {trial}: {:?}",
-            g.iter().cloned().fold(f32::MAX, f32::min)
-        );
-        assert!(g.iter().any(|v| *v > 0.0), "the mixer uses the agents' Q");
-    }
+    common::assert_mixer_monotone(&Device::flex().autodiff(), 5);
 }
 
 #[test]

@@ -9,12 +9,11 @@
 #![cfg(feature = "wgpu")]
 
 use burn::prelude::*;
-use burn::tensor::Distribution;
 use rand::SeedableRng;
-use swarm_learn::config::LearnConfig;
-use swarm_learn::nets::mixer::TransformerMixer;
-use swarm_learn::policy::Policy;
 use swarm_learn::{RunSpec, Trainer};
+
+mod common;
+use common::{actor_output, temp};
 
 fn wgpu() -> Device {
     swarm_learn::trainer::device("wgpu").unwrap()
@@ -34,22 +33,6 @@ fn tiny() -> Vec<String> {
     .iter()
     .map(|s| s.to_string())
     .collect()
-}
-
-fn temp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-wgpu-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-/// The actor's new hidden states and Q values for every agent of a fixed layout.
-fn actor_output(t: &Trainer) -> Vec<f32> {
-    let policy = Policy::new(&t.learner.nets.actor, t.scenario.rows());
-    let mut env = swarm_sim::Env::new(t.scenario.clone(), Default::default()).unwrap();
-    let obs = env.reset(99).unwrap();
-    let h = vec![0.25f32; t.scenario.n * policy.hidden_size()];
-    let (h2, q) = policy.forward(&h, &obs.obs);
-    h2.into_iter().chain(q).collect()
 }
 
 /// Float agreement between two backends: summation order differs, so not bit for bit.
@@ -120,31 +103,5 @@ fn a_run_trained_on_wgpu_matches_the_cpu_and_resumes_on_it() {
 
 #[test]
 fn the_mixer_is_monotone_on_wgpu() {
-    let device = wgpu().autodiff();
-    device.seed(3);
-    let c = LearnConfig::load("ours", &[]).unwrap();
-    let mixer = TransformerMixer::new(&c.network, 5, &device);
-    let (b, n, d, rows) = (16, 6, c.network.d, 12);
-    for trial in 0..3 {
-        let scale = 1.0 + trial as f64 * 3.0;
-        let q = Tensor::<2>::random([b, n], Distribution::Uniform(-scale, scale), &device)
-            .require_grad();
-        let h = Tensor::<3>::random([b, n, d], Distribution::Normal(0.0, 1.0), &device);
-        let hyper = Tensor::<3>::random([b, 3, d], Distribution::Normal(0.0, 1.0), &device);
-        let s = Tensor::<3>::random([b, rows, 5], Distribution::Uniform(-1.0, 1.0), &device);
-        let (q_tot, _) = mixer.forward(q.clone(), h, hyper, s);
-        let grads = q_tot.sum().backward();
-        let g = q
-            .grad(&grads)
-            .unwrap()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
-        assert_eq!(g.len(), b * n);
-        assert!(
-            g.iter().all(|v| *v >= 0.0),
-            "dQ_tot/dQ_i < 0 in trial {trial}"
-        );
-        assert!(g.iter().any(|v| *v > 0.0), "the mixer uses the agents' Q");
-    }
+    common::assert_mixer_monotone(&wgpu().autodiff(), 3);
 }
