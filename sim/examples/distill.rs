@@ -16,28 +16,16 @@
 //! `cargo run --release -p swarm-sim --example distill -- log v12 1500 chase /tmp/v12.csv`
 //! `cargo run --release -p swarm-sim --example distill -- rule v12 1000 tree:/tmp/v12.tree 5000`
 
+mod common;
+
+use common::{fail, layout_seed, play, score, write_outcomes, CHASE};
 use rayon::prelude::*;
 use std::io::Write;
 use std::sync::Arc;
-use swarm_sim::batch::episode_seed;
 use swarm_sim::rollout::{play_out, preferred};
 use swarm_sim::{
-    scenario_from, Env, EnvOptions, MacroAction, Observation, Outcome, Scenario, Team, World,
-    N_MACRO,
+    scenario_from, Env, MacroAction, Observation, Outcome, Scenario, Team, World, N_MACRO,
 };
-
-fn fail(message: &str) -> ! {
-    eprintln!("error: {message}");
-    std::process::exit(2)
-}
-
-/// Always chase: chase > support > search > escape.
-const CHASE: [MacroAction; N_MACRO] = [
-    MacroAction::Chase,
-    MacroAction::Support,
-    MacroAction::Search,
-    MacroAction::Escape,
-];
 
 /// What agent `i` sees when it decides (its own reload state included, which
 /// `perception.obs_reload` can give the learner), plus three privileged values for
@@ -168,15 +156,6 @@ impl Features {
     }
 }
 
-fn score(outcome: Outcome, ret: f32) -> (i32, f32) {
-    (outcome.rank(), ret)
-}
-
-/// Blue agents against the red expert, no recording.
-fn env_for(sc: &Arc<Scenario>) -> Env {
-    Env::new(sc.clone(), EnvOptions::default()).unwrap_or_else(|e| fail(&e.to_string()))
-}
-
 /// Plays `env` to its end, `first` now and then `rule`.
 fn playout(mut env: Env, first: &[Option<MacroAction>], rule: Rule) -> (i32, f32) {
     let (outcome, ret) = play_out(&mut env, first, |env, obs| decide(env, obs, rule))
@@ -202,54 +181,56 @@ fn decide(env: &Env, obs: &Observation, rule: Rule) -> Vec<Option<MacroAction>> 
         .collect()
 }
 
-/// One episode of the depth-1 lookahead over `rule`; returns its outcome, its return
-/// and one CSV row per decision with a choice: the features, then per macro-action
-/// (search, escape, support, chase) the outcome (-1 not valid, 0 loss, 1 draw, 2 win)
-/// and return.
-fn log_episode(sc: &Arc<Scenario>, rule: Rule, seed: u64) -> (Outcome, f32, Vec<String>) {
-    let mut env = env_for(sc);
-    let mut obs = env.reset(seed).unwrap_or_else(|e| fail(&e.to_string()));
-    let mut rows = Vec::new();
-    let mut ret = 0.0;
-    loop {
-        let mut decisions = decide(&env, &obs, rule);
-        for i in 0..decisions.len() {
-            let Some(default) = decisions[i] else {
-                continue;
-            };
-            let valid: Vec<MacroAction> = MacroAction::ALL
-                .into_iter()
-                .filter(|a| obs.avail[i][a.index()])
-                .collect();
-            if valid.len() < 2 {
-                continue;
-            }
-            let mut values = [(-1, 0.0f32); N_MACRO];
-            let mut best = (default, (-1, f32::NEG_INFINITY));
-            for &a in &valid {
-                decisions[i] = Some(a);
-                let s = playout(env.clone(), &decisions, rule);
-                values[a.index()] = s;
-                if s > best.1 || (s == best.1 && a == default) {
-                    best = (a, s);
-                }
-            }
-            decisions[i] = Some(best.0);
-            let mut row = Features::of(env.world(), env.steps(), i).csv();
-            for v in values {
-                row += &format!(",{},{:.2}", v.0, v.1);
-            }
-            rows.push(row);
+/// The decisions of the depth-1 lookahead over `rule` at the current step of `env`,
+/// and one CSV row in `rows` per decision with a choice: the features, then per
+/// macro-action (search, escape, support, chase) the outcome (-1 not valid, 0 loss,
+/// 1 draw, 2 win) and return.
+fn log_decisions(
+    env: &Env,
+    obs: &Observation,
+    rule: Rule,
+    rows: &mut Vec<String>,
+) -> Vec<Option<MacroAction>> {
+    let mut decisions = decide(env, obs, rule);
+    for i in 0..decisions.len() {
+        let Some(default) = decisions[i] else {
+            continue;
+        };
+        let valid: Vec<MacroAction> = MacroAction::ALL
+            .into_iter()
+            .filter(|a| obs.avail[i][a.index()])
+            .collect();
+        if valid.len() < 2 {
+            continue;
         }
-        let out = env
-            .step(&decisions)
-            .unwrap_or_else(|e| fail(&e.to_string()));
-        ret += out.reward;
-        if out.done {
-            return (out.outcome.unwrap_or(Outcome::Draw), ret, rows);
+        let mut values = [(-1, 0.0f32); N_MACRO];
+        let mut best = (default, (-1, f32::NEG_INFINITY));
+        for &a in &valid {
+            decisions[i] = Some(a);
+            let s = playout(env.clone(), &decisions, rule);
+            values[a.index()] = s;
+            if s > best.1 || (s == best.1 && a == default) {
+                best = (a, s);
+            }
         }
-        obs = out.observation;
+        decisions[i] = Some(best.0);
+        let mut row = Features::of(env.world(), env.steps(), i).csv();
+        for v in values {
+            row += &format!(",{},{:.2}", v.0, v.1);
+        }
+        rows.push(row);
     }
+    decisions
+}
+
+/// One episode of the depth-1 lookahead over `rule`; returns its outcome, its return
+/// and its CSV rows (`log_decisions`).
+fn log_episode(sc: &Arc<Scenario>, rule: Rule, seed: u64) -> (Outcome, f32, Vec<String>) {
+    let mut rows = Vec::new();
+    let (outcome, ret) = play(sc, seed, |env, obs| {
+        log_decisions(env, obs, rule, &mut rows)
+    });
+    (outcome, ret, rows)
 }
 
 /// A decision rule without foresight: always chase, except where a condition on the
@@ -363,14 +344,6 @@ impl Rule {
     }
 }
 
-fn rule_episode(sc: &Arc<Scenario>, rule: Rule, seed: u64) -> (Outcome, f32) {
-    let mut env = env_for(sc);
-    let obs = env.reset(seed).unwrap_or_else(|e| fail(&e.to_string()));
-    let first = decide(&env, &obs, rule);
-    play_out(&mut env, &first, |env, obs| decide(env, obs, rule))
-        .unwrap_or_else(|e| fail(&e.to_string()))
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let usage =
@@ -388,16 +361,12 @@ fn main() {
             .map(|s| s.parse().unwrap_or_else(|_| fail(usage))),
         _ => None,
     };
-    let layout_seed = |k: u64| match eval_seed {
-        Some(seed) => episode_seed(seed, k / 10 + 1, k % 10),
-        None => 200_000 + k,
-    };
     let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
     let outcomes: Vec<(Outcome, f32)> = match mode.as_str() {
         "log" => {
             let results: Vec<(Outcome, f32, Vec<String>)> = (0..episodes)
                 .into_par_iter()
-                .map(|k| log_episode(&sc, rule, layout_seed(k)))
+                .map(|k| log_episode(&sc, rule, layout_seed(eval_seed, k)))
                 .collect();
             let out = args.get(5).unwrap_or_else(|| fail(usage));
             let mut file = std::fs::File::create(out).unwrap_or_else(|e| fail(&e.to_string()));
@@ -417,19 +386,16 @@ fn main() {
         }
         "rule" => (0..episodes)
             .into_par_iter()
-            .map(|k| rule_episode(&sc, rule, layout_seed(k)))
+            .map(|k| {
+                play(&sc, layout_seed(eval_seed, k), |env, obs| {
+                    decide(env, obs, rule)
+                })
+            })
             .collect(),
         _ => fail(usage),
     };
-    // Per-episode outcomes (2 win, 1 draw, 0 loss), for paired comparisons of rules
-    // on the same layouts.
-    if let Ok(path) = std::env::var("DISTILL_OUTCOMES") {
-        let digits: String = outcomes
-            .iter()
-            .map(|r| char::from(b'0' + r.0.rank() as u8))
-            .collect();
-        std::fs::write(&path, digits + "\n").unwrap_or_else(|e| fail(&format!("{path}: {e}")));
-    }
+    // Per-episode outcomes, for paired comparisons of rules on the same layouts.
+    write_outcomes("DISTILL_OUTCOMES", outcomes.iter().map(|r| r.0));
     let count = |o: Outcome| outcomes.iter().filter(|r| r.0 == o).count();
     let mean_return = outcomes.iter().map(|r| f64::from(r.1)).sum::<f64>() / episodes as f64;
     println!(

@@ -5,13 +5,11 @@
 //!
 //! `cargo run --release -p swarm-sim --example heuristic -- v4 3201` ("always chase").
 
+mod common;
+
+use common::{fail, layout_seed};
 use swarm_sim::rollout::{parse_preference, play_episode, BlueKind};
 use swarm_sim::{scenario_from, Outcome};
-
-fn fail(message: &str) -> ! {
-    eprintln!("error: {message}");
-    std::process::exit(2)
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -22,7 +20,7 @@ fn main() {
     let order = parse_preference(order).unwrap_or_else(|e| fail(&e));
     let (mut w, mut d, mut l) = (0, 0, 0);
     for e in 0..400u64 {
-        let (s, _) = play_episode(&sc, BlueKind::Prefer(order), e, 200_000 + e, false)
+        let (s, _) = play_episode(&sc, BlueKind::Prefer(order), e, layout_seed(None, e), false)
             .unwrap_or_else(|err| fail(&err.to_string()));
         match s.outcome {
             Outcome::Win => w += 1,

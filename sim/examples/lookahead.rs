@@ -21,28 +21,18 @@
 //!
 //! `cargo run --release -p swarm-sim --example lookahead -- v4 400 3201 1`
 
+mod common;
+
+use common::{fail, layout_seed, play, score, write_outcomes};
 use rayon::prelude::*;
 use std::sync::Arc;
-use swarm_sim::batch::episode_seed;
 use swarm_sim::rollout::{parse_preference, play_out, preferred};
-use swarm_sim::{
-    scenario_from, Env, EnvOptions, MacroAction, Observation, Outcome, Scenario, N_MACRO,
-};
-
-fn fail(message: &str) -> ! {
-    eprintln!("error: {message}");
-    std::process::exit(2)
-}
+use swarm_sim::{scenario_from, Env, MacroAction, Observation, Outcome, Scenario, N_MACRO};
 
 fn base_decisions(order: &[MacroAction; N_MACRO], obs: &Observation) -> Vec<Option<MacroAction>> {
     (0..obs.must_decide.len())
         .map(|i| obs.must_decide[i].then(|| preferred(order, &obs.avail[i])))
         .collect()
-}
-
-/// Value of an outcome and return, comparable with `>`.
-fn score(outcome: Outcome, ret: f32) -> (i32, f32) {
-    (outcome.rank(), ret)
 }
 
 /// Steps `env` with `first`, then plays to the end with the lookahead of `depth`
@@ -105,16 +95,10 @@ fn episode(
     depth: u32,
     seed: u64,
 ) -> (Outcome, f32, u32, u32) {
-    // Blue agents against the red expert, no recording.
-    let mut env =
-        Env::new(sc.clone(), EnvOptions::default()).unwrap_or_else(|e| fail(&e.to_string()));
-    let obs = env.reset(seed).unwrap_or_else(|e| fail(&e.to_string()));
     let mut counts = (0, 0);
-    let first = choose(&env, &obs, order, depth, &mut counts);
-    let (outcome, ret) = play_out(&mut env, &first, |env, obs| {
+    let (outcome, ret) = play(sc, seed, |env, obs| {
         choose(env, obs, order, depth, &mut counts)
-    })
-    .unwrap_or_else(|e| fail(&e.to_string()));
+    });
     (outcome, ret, counts.0, counts.1)
 }
 
@@ -133,24 +117,13 @@ fn main() {
     let eval_seed: Option<u64> = args
         .get(5)
         .map(|s| s.parse().unwrap_or_else(|_| fail(usage)));
-    // The layouts of `swarm eval --seed EVAL_SEED` (batches of 10 episodes), or seeds 200000+.
-    let layout_seed = |k: u64| match eval_seed {
-        Some(seed) => episode_seed(seed, k / 10 + 1, k % 10),
-        None => 200_000 + k,
-    };
     let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
     let order = parse_preference(order).unwrap_or_else(|e| fail(&e));
     let results: Vec<(Outcome, f32, u32, u32)> = (0..episodes)
         .into_par_iter()
-        .map(|k| episode(&sc, &order, depth, layout_seed(k)))
+        .map(|k| episode(&sc, &order, depth, layout_seed(eval_seed, k)))
         .collect();
-    if let Ok(path) = std::env::var("LOOKAHEAD_OUTCOMES") {
-        let digits: String = results
-            .iter()
-            .map(|r| char::from(b'0' + r.0.rank() as u8))
-            .collect();
-        std::fs::write(&path, digits + "\n").unwrap_or_else(|e| fail(&format!("{path}: {e}")));
-    }
+    write_outcomes("LOOKAHEAD_OUTCOMES", results.iter().map(|r| r.0));
     let count = |o: Outcome| results.iter().filter(|r| r.0 == o).count();
     let (w, d, l) = (
         count(Outcome::Win),

@@ -9,29 +9,26 @@
 //!
 //! `cargo run --release -p swarm-sim --example one_agent -- v4 1000`
 
+mod common;
+
+use common::{fail, play, CHASE};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use swarm_sim::rollout::{play_out, preferred, random_valid};
-use swarm_sim::{scenario_from, Env, EnvOptions, MacroAction, Observation, Outcome};
-
-fn fail(message: &str) -> ! {
-    eprintln!("error: {message}");
-    std::process::exit(2)
-}
+use swarm_sim::rollout::{preferred, random_valid};
+use swarm_sim::{scenario_from, MacroAction, Observation, Outcome};
 
 /// Win rate, mean and std of the return of agent 0 preferring `first`, teammates
 /// random or chasing.
-fn play(scale: &str, episodes: u64, first: MacroAction, teammates_random: bool) -> (f64, f64, f64) {
-    use MacroAction::{Chase, Escape, Search, Support};
+fn prefer(
+    scale: &str,
+    episodes: u64,
+    first: MacroAction,
+    teammates_random: bool,
+) -> (f64, f64, f64) {
+    use MacroAction::{Chase, Search, Support};
     let sc = scenario_from(scale, "paper", None, &[]).unwrap_or_else(|e| fail(&e.to_string()));
     let (mut wins, mut sum, mut sum_sq) = (0u64, 0.0f64, 0.0f64);
     for e in 0..episodes {
-        // Blue agents against the red expert, no recording.
-        let mut env =
-            Env::new(sc.clone(), EnvOptions::default()).unwrap_or_else(|e| fail(&e.to_string()));
-        let obs = env
-            .reset(300_000 + e)
-            .unwrap_or_else(|e| fail(&e.to_string()));
         let mut rng = ChaCha8Rng::seed_from_u64(e);
         let mut decide = |obs: &Observation| -> Vec<Option<MacroAction>> {
             (0..obs.must_decide.len())
@@ -41,16 +38,14 @@ fn play(scale: &str, episodes: u64, first: MacroAction, teammates_random: bool) 
                         let order = match i {
                             0 => [first, Support, Search, Chase],
                             _ if teammates_random => return random_valid(avail, &mut rng),
-                            _ => [Chase, Support, Search, Escape],
+                            _ => CHASE,
                         };
                         preferred(&order, avail)
                     })
                 })
                 .collect()
         };
-        let first_decisions = decide(&obs);
-        let (outcome, ret) = play_out(&mut env, &first_decisions, |_, obs| decide(obs))
-            .unwrap_or_else(|e| fail(&e.to_string()));
+        let (outcome, ret) = play(&sc, 300_000 + e, |_, obs| decide(obs));
         let ret = f64::from(ret);
         wins += u64::from(outcome == Outcome::Win);
         sum += ret;
@@ -74,7 +69,7 @@ fn main() {
     let episodes: u64 = episodes.parse().unwrap_or_else(|_| fail(usage));
     for teammates_random in [true, false] {
         for first in [MacroAction::Chase, MacroAction::Escape] {
-            let (w, r, sd) = play(scale, episodes, first, teammates_random);
+            let (w, r, sd) = prefer(scale, episodes, first, teammates_random);
             println!(
                 "{scale}, teammates {}: agent 0 {} first: win rate {w:.1} %, return {r:.1} (std {sd:.1})",
                 if teammates_random {

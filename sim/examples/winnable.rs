@@ -26,25 +26,21 @@
 //!
 //! `cargo run --release -p swarm-sim --example winnable -- v4 100 1000 1000`
 
+mod common;
+
+use common::{fail, layout_seed, play, write_outcomes, CHASE};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::sync::Arc;
-use swarm_sim::batch::episode_seed;
-use swarm_sim::rollout::{parse_preference, play_out, preferred, random_valid};
-use swarm_sim::{scenario_from, Env, EnvOptions, MacroAction, Observation, Outcome, Scenario};
-
-fn fail(message: &str) -> ! {
-    eprintln!("error: {message}");
-    std::process::exit(2)
-}
+use swarm_sim::rollout::{preferred, random_valid};
+use swarm_sim::{scenario_from, MacroAction, Observation, Outcome, Scenario};
 
 /// The random share of each try after the first, in turn.
 const MIX: [f64; 6] = [0.05, 0.1, 0.2, 0.35, 0.5, 1.0];
 
 /// One episode of try `t` on the layout of `seed`.
 fn attempt(sc: &Arc<Scenario>, seed: u64, t: u64) -> Outcome {
-    let chase = parse_preference("3201").expect("a valid preference");
     let p = if t == 0 {
         0.0
     } else {
@@ -58,19 +54,13 @@ fn attempt(sc: &Arc<Scenario>, seed: u64, t: u64) -> Outcome {
                     if p > 0.0 && rng.random_bool(p) {
                         random_valid(&obs.avail[i], &mut rng)
                     } else {
-                        preferred(&chase, &obs.avail[i])
+                        preferred(&CHASE, &obs.avail[i])
                     }
                 })
             })
             .collect()
     };
-    let mut env =
-        Env::new(sc.clone(), EnvOptions::default()).unwrap_or_else(|e| fail(&e.to_string()));
-    let obs = env.reset(seed).unwrap_or_else(|e| fail(&e.to_string()));
-    let first = decide(&obs);
-    let (outcome, _) =
-        play_out(&mut env, &first, |_, obs| decide(obs)).unwrap_or_else(|e| fail(&e.to_string()));
-    outcome
+    play(sc, seed, |_, obs| decide(obs)).0
 }
 
 /// What the tries found on one layout.
@@ -80,6 +70,17 @@ struct Found {
     win: Option<u64>,
     /// The first try that draws or wins.
     draw: Option<u64>,
+}
+
+impl Found {
+    /// The best outcome of the tries.
+    fn best(&self) -> Outcome {
+        match (self.win, self.draw) {
+            (Some(_), _) => Outcome::Win,
+            (None, Some(_)) => Outcome::Draw,
+            (None, None) => Outcome::Loss,
+        }
+    }
 }
 
 /// Plays tries on the layout of `seed` until one wins or `tries` have been played.
@@ -114,27 +115,13 @@ fn main() {
     let eval_seed: Option<u64> = args
         .get(4)
         .map(|s| s.parse().unwrap_or_else(|_| fail(usage)));
-    let layout_seed = |k: u64| match eval_seed {
-        Some(seed) => episode_seed(seed, k / 10 + 1, k % 10),
-        None => 200_000 + k,
-    };
     let sc =
         scenario_from(scale, "paper", None, &overrides).unwrap_or_else(|e| fail(&e.to_string()));
     let results: Vec<Found> = (0..episodes)
         .into_par_iter()
-        .map(|k| layout(&sc, layout_seed(k), tries))
+        .map(|k| layout(&sc, layout_seed(eval_seed, k), tries))
         .collect();
-    if let Ok(path) = std::env::var("WINNABLE_OUTCOMES") {
-        let digits: String = results
-            .iter()
-            .map(|r| match (r.win, r.draw) {
-                (Some(_), _) => '2',
-                (None, Some(_)) => '1',
-                (None, None) => '0',
-            })
-            .collect();
-        std::fs::write(&path, digits + "\n").unwrap_or_else(|e| fail(&format!("{path}: {e}")));
-    }
+    write_outcomes("WINNABLE_OUTCOMES", results.iter().map(Found::best));
     let share = |pick: fn(&Found) -> Option<u64>, k: u64| {
         let n = results
             .iter()
