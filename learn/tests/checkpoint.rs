@@ -7,27 +7,11 @@ use swarm_learn::policy::Policy;
 use swarm_learn::{RunSpec, Trainer};
 
 mod common;
-use common::{actor_output, temp};
-
-fn tiny() -> Vec<String> {
-    [
-        "network.d=16",
-        "network.ff=32",
-        "network.heads=2",
-        "train.batch=2",
-        "train.seq_len=3",
-        "train.updates_per_episode=2",
-        "train.episodes=4",
-        "world.episode_steps=60",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()
-}
+use common::{actor_output, temp, tiny};
 
 #[test]
 fn a_checkpoint_round_trip_gives_identical_outputs() {
-    let spec = RunSpec::new("ours", "v2", "paper", 4, &tiny()).unwrap();
+    let spec = RunSpec::new("ours", "v2", "paper", 4, &tiny(&[])).unwrap();
     let mut t = Trainer::new(spec, &Device::flex()).unwrap();
     t.train_episode().unwrap();
     t.train_episode().unwrap();
@@ -45,7 +29,7 @@ fn a_checkpoint_round_trip_gives_identical_outputs() {
 
 #[test]
 fn resume_continues_exactly() {
-    let spec = RunSpec::new("ours", "v2", "paper", 8, &tiny()).unwrap();
+    let spec = RunSpec::new("ours", "v2", "paper", 8, &tiny(&[])).unwrap();
     let mut straight = Trainer::new(spec.clone(), &Device::flex()).unwrap();
     let mut metrics_straight = Vec::new();
     while !straight.is_finished() {

@@ -13,26 +13,10 @@ use rand::SeedableRng;
 use swarm_learn::{RunSpec, Trainer};
 
 mod common;
-use common::{actor_output, temp};
+use common::{actor_output, temp, tiny};
 
 fn wgpu() -> Device {
     swarm_learn::trainer::device("wgpu").unwrap()
-}
-
-fn tiny() -> Vec<String> {
-    [
-        "network.d=16",
-        "network.ff=32",
-        "network.heads=2",
-        "train.batch=4",
-        "train.seq_len=3",
-        "train.updates_per_episode=2",
-        "train.episodes=6",
-        "world.episode_steps=60",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()
 }
 
 /// Float agreement between two backends: summation order differs, so not bit for bit.
@@ -48,7 +32,8 @@ fn assert_close(what: &str, a: &[f32], b: &[f32], tol: f32) {
 
 #[test]
 fn a_run_trained_on_wgpu_matches_the_cpu_and_resumes_on_it() {
-    let spec = RunSpec::new("ours", "v2", "paper", 11, &tiny()).unwrap();
+    let overrides = tiny(&["train.batch=4", "train.episodes=6"]);
+    let spec = RunSpec::new("ours", "v2", "paper", 11, &overrides).unwrap();
     let mut gpu = Trainer::new(spec, &wgpu()).unwrap();
     let mut updates = 0;
     for _ in 0..3 {
@@ -71,7 +56,7 @@ fn a_run_trained_on_wgpu_matches_the_cpu_and_resumes_on_it() {
         1e-4,
     );
 
-    // One train step on the same batch: the same loss, gradient norm and new weights.
+    // One train step on the same batch: the same loss, gradient norm and outputs after it.
     let t = &on_cpu.learner.cfg.train;
     let (b, seq) = (t.batch, t.seq_len);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);

@@ -9,6 +9,25 @@ use swarm_learn::nets::mixer::TransformerMixer;
 use swarm_learn::policy::Policy;
 use swarm_learn::Trainer;
 
+/// A tiny run (d 16, 2 heads, batches of 2 sequences of 3 decision points, 2 updates
+/// per episode, 4 episodes of 60 steps), then `extra` overrides, which win.
+pub fn tiny(extra: &[&str]) -> Vec<String> {
+    [
+        "network.d=16",
+        "network.ff=32",
+        "network.heads=2",
+        "train.batch=2",
+        "train.seq_len=3",
+        "train.updates_per_episode=2",
+        "train.episodes=4",
+        "world.episode_steps=60",
+    ]
+    .iter()
+    .chain(extra)
+    .map(|s| s.to_string())
+    .collect()
+}
+
 /// The actor's new hidden states and Q values for every agent of a fixed layout.
 pub fn actor_output(t: &Trainer) -> Vec<f32> {
     let policy = Policy::new(&t.learner.nets.actor, t.scenario.rows());
