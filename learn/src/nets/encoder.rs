@@ -20,7 +20,7 @@ use burn::tensor::activation::{relu, softmax};
 /// weight is exactly 0. burn's encoder uses its `min_float`, -1e4, whose weight
 /// underflows to exactly 0 in f32 as well; but while the softmax ran on glibc's
 /// `expf`, every such score took its slow underflow path, which sets `errno` (5-7 %
-/// of a V12 train step, docs/benchmarks.md, session 5). The softmax now runs on
+/// of a V12 train step, docs/benchmarks.md, commit 2a4a075). The softmax now runs on
 /// vendor/burn-flex's SIMD exp, which gives 0 for both. Token 0 (the hidden state)
 /// is never masked, so the row maximum stays finite.
 const MASKED_SCORE: f32 = f32::NEG_INFINITY;
