@@ -12,6 +12,9 @@
 //! - [`macro_action`], [`expert`], [`planner`], [`route`]: the high and low levels.
 //! - [`env`], [`batch`]: the env contract for learning, single and batched.
 //! - [`record`], [`rollout`]: recordings, and episodes with built-in blue players.
+//! - [`yardstick`]: the policies without learning that learned ones are compared with
+//!   (random, always chase, the distilled rule) and the winnable bound, on the
+//!   evaluation protocol's layouts.
 
 pub mod batch;
 pub mod combat;
@@ -31,6 +34,7 @@ pub mod rollout;
 pub mod route;
 pub mod spawn;
 pub mod state;
+pub mod yardstick;
 
 pub use batch::BatchEnv;
 pub use config::GameConfig;
