@@ -13,9 +13,11 @@ pub enum ConfigError {
         source_name: String,
         message: String,
     },
-    #[error("{source_name}: invalid TOML: {message}")]
+    /// `position` is the 1-based line and column of the error in the file.
+    #[error("{source_name}{}: invalid TOML: {message}", at(.position))]
     Parse {
         source_name: String,
+        position: Option<(usize, usize)>,
         message: String,
     },
     #[error("unknown config key `{key}`{hint}")]
@@ -42,13 +44,20 @@ pub enum MapError {
         source_name: String,
         message: String,
     },
-    #[error("map `{source_name}`: invalid TOML: {message}")]
+    /// `position` is the 1-based line and column of the error in the file.
+    #[error("map {source_name}{}: invalid TOML: {message}", at(.position))]
     Parse {
         source_name: String,
+        position: Option<(usize, usize)>,
         message: String,
     },
     #[error("map `{source_name}`: {reason}")]
     Invalid { source_name: String, reason: String },
+}
+
+/// `:LINE:COL` after a file name, as compilers and editors write positions.
+fn at(position: &Option<(usize, usize)>) -> String {
+    position.map_or(String::new(), |(line, col)| format!(":{line}:{col}"))
 }
 
 /// Anything that stops a scenario from being built or an episode from running.

@@ -128,8 +128,32 @@ fn coerce(old: &Value, new: Value) -> Value {
 fn parse_table(text: &str, source_name: &str) -> Result<Table, ConfigError> {
     text.parse::<Table>().map_err(|e| ConfigError::Parse {
         source_name: source_name.to_string(),
-        message: e.message().to_string(),
+        position: toml_position(text, &e),
+        message: e.message().trim_end().to_string(),
     })
+}
+
+/// The 1-based line and column where a TOML error starts in `text`, if it has a span.
+pub fn toml_position(text: &str, e: &toml::de::Error) -> Option<(usize, usize)> {
+    e.span().map(|s| line_col(text, s.start))
+}
+
+/// The 1-based line and column of byte `offset` in `text`; columns count characters,
+/// not bytes. An offset past the end (or inside a character) is taken as far as it
+/// goes.
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text.as_bytes()[..offset.min(text.len())];
+    let line_start = before
+        .iter()
+        .rposition(|b| *b == b'\n')
+        .map_or(0, |i| i + 1);
+    let line = 1 + before[..line_start].iter().filter(|b| **b == b'\n').count();
+    // Every UTF-8 character has exactly one byte that is not a continuation byte.
+    let col = 1 + before[line_start..]
+        .iter()
+        .filter(|b| (**b & 0xC0) != 0x80)
+        .count();
+    (line, col)
 }
 
 fn unknown_key(path: &str, siblings: &Table) -> ConfigError {
@@ -194,5 +218,44 @@ where
             value: value.to_string(),
             allowed: format!("{open}{lo}, {hi}]"),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_col_counts_lines_and_characters_from_one() {
+        let text = "a = 1\nb = \"\u{e9}t\u{e9}\"\n\nc = [\n";
+        assert_eq!(line_col(text, 0), (1, 1));
+        assert_eq!(line_col(text, 4), (1, 5));
+        // The newline itself ends line 1; the next byte starts line 2.
+        assert_eq!(line_col(text, 5), (1, 6));
+        assert_eq!(line_col(text, 6), (2, 1));
+        // `é` is two bytes but one column: the closing quote of "été" is column 9.
+        let quote = text.rfind('"').unwrap();
+        assert_eq!(line_col(text, quote), (2, 9));
+        assert_eq!(line_col(text, text.find('c').unwrap()), (4, 1));
+        // Past the end: the position after the last newline.
+        assert_eq!(line_col(text, text.len()), (5, 1));
+        assert_eq!(line_col(text, text.len() + 10), (5, 1));
+        assert_eq!(line_col("", 3), (1, 1));
+    }
+
+    #[test]
+    fn a_syntax_error_names_its_line_and_column() {
+        let text = "[world]\nsteps = 3\nradius = = 2\n";
+        let e = Layers::from_str(text, "bad.toml").unwrap_err();
+        let ConfigError::Parse { position, .. } = &e else {
+            panic!("not a parse error: {e}");
+        };
+        assert_eq!(*position, Some((3, 10)), "{e}");
+        let shown = e.to_string();
+        assert!(
+            shown.starts_with("bad.toml:3:10: invalid TOML: "),
+            "{shown}"
+        );
+        assert_eq!(shown.lines().count(), 1, "{shown}");
     }
 }

@@ -57,7 +57,8 @@ impl Map {
     pub fn from_toml(text: &str, source_name: &str) -> Result<Map, MapError> {
         let map: Map = toml::from_str(text).map_err(|e| MapError::Parse {
             source_name: source_name.to_string(),
-            message: e.message().to_string(),
+            position: crate::layers::toml_position(text, &e),
+            message: e.message().trim_end().to_string(),
         })?;
         map.check().map_err(|reason| MapError::Invalid {
             source_name: source_name.to_string(),
