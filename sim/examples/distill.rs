@@ -18,11 +18,12 @@
 
 mod common;
 
-use common::{fail, layout_seed, play, score, write_outcomes, CHASE};
+use common::{fail, layout_seed, play, score, write_outcomes};
 use rayon::prelude::*;
 use std::io::Write;
 use std::sync::Arc;
-use swarm_sim::rollout::{play_out, preferred};
+use swarm_sim::rollout::play_out;
+use swarm_sim::yardstick::{chase_or_escape, EarlyRule, Tally};
 use swarm_sim::{
     scenario_from, Env, MacroAction, Observation, Outcome, Scenario, Team, World, N_MACRO,
 };
@@ -169,13 +170,9 @@ fn decide(env: &Env, obs: &Observation, rule: Rule) -> Vec<Option<MacroAction>> 
     (0..obs.must_decide.len())
         .map(|i| {
             obs.must_decide[i].then(|| {
-                let escape = obs.avail[i][MacroAction::Escape.index()]
-                    && rule.escapes(&Features::of(env.world(), env.steps(), i));
-                if escape {
-                    MacroAction::Escape
-                } else {
-                    preferred(&CHASE, &obs.avail[i])
-                }
+                chase_or_escape(&obs.avail[i], || {
+                    rule.escapes(&Features::of(env.world(), env.steps(), i))
+                })
             })
         })
         .collect()
@@ -247,8 +244,9 @@ enum Rule {
     /// Escape when the agent's vitality is at most M.
     Weak(u32),
     /// Escape in the first M steps when facing the nearest seen enemy (aim > 0.7):
-    /// the distilled trees' main split at V8 and V12, as one line.
-    Early(u32),
+    /// the distilled trees' main split at V8 and V12, as one line; `early:100` is the
+    /// `rule` yardstick of `swarm_sim::yardstick`.
+    Early(EarlyRule),
     /// Escape where a regression tree over the features predicts that escaping
     /// gains over chasing (a CSV file of nodes: feature, threshold, left, right,
     /// value; feature -1 is a leaf).
@@ -312,7 +310,10 @@ impl Rule {
             "outnumbered" => Ok(Rule::Outnumbered(m)),
             "reloading" => Ok(Rule::Reloading(m)),
             "weak" => Ok(Rule::Weak(m)),
-            "early" => Ok(Rule::Early(m)),
+            "early" => Ok(Rule::Early(EarlyRule {
+                steps: m,
+                ..EarlyRule::default()
+            })),
             "tree" => read_tree(arg).map(Rule::Tree),
             _ => Err(format!(
                 "`{s}`: rules are chase, outnumbered:M, reloading:M, weak:M, early:M, tree:FILE"
@@ -326,7 +327,7 @@ impl Rule {
             Rule::Outnumbered(m) => f.enemies_seen >= f.allies_seen + 1 + m,
             Rule::Reloading(m) => f.reload > 0 && f.enemies_seen >= m,
             Rule::Weak(m) => f.vitality <= m,
-            Rule::Early(m) => f.step <= m && f.aim > 0.7,
+            Rule::Early(early) => early.escapes(f.step, f.aim),
             Rule::Tree(nodes) => {
                 let x = f.values();
                 let mut k = 0;
@@ -396,13 +397,13 @@ fn main() {
     };
     // Per-episode outcomes, for paired comparisons of rules on the same layouts.
     write_outcomes("DISTILL_OUTCOMES", outcomes.iter().map(|r| r.0));
-    let count = |o: Outcome| outcomes.iter().filter(|r| r.0 == o).count();
+    let tally: Tally = outcomes.iter().map(|r| r.0).collect();
     let mean_return = outcomes.iter().map(|r| f64::from(r.1)).sum::<f64>() / episodes as f64;
     println!(
         "{scale} {mode} {what}: {} wins, {} draws, {} losses (win rate {:.1} %), mean return {mean_return:.1}",
-        count(Outcome::Win),
-        count(Outcome::Draw),
-        count(Outcome::Loss),
-        100.0 * count(Outcome::Win) as f64 / episodes as f64
+        tally.wins,
+        tally.draws,
+        tally.losses,
+        100.0 * tally.wins as f64 / episodes as f64
     );
 }

@@ -1,6 +1,7 @@
 //! Which layouts can blue win at all? A bound of another kind than the lookahead's:
 //! no policy, clairvoyant or not, wins a layout on which no sequence of blue's
-//! macro-actions wins.
+//! macro-actions wins. The search is `swarm_sim::yardstick::bound` (also `swarm
+//! bound`, on the layouts of `swarm eval`).
 //!
 //! The game and the expert are deterministic given blue's decisions, so each layout
 //! either has a winning sequence of decisions or not. For each of EPISODES layouts
@@ -28,77 +29,9 @@
 
 mod common;
 
-use common::{fail, layout_seed, play, write_outcomes, CHASE};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
-use std::sync::Arc;
-use swarm_sim::rollout::{preferred, random_valid};
-use swarm_sim::{scenario_from, MacroAction, Observation, Outcome, Scenario};
-
-/// The random share of each try after the first, in turn.
-const MIX: [f64; 6] = [0.05, 0.1, 0.2, 0.35, 0.5, 1.0];
-
-/// One episode of try `t` on the layout of `seed`.
-fn attempt(sc: &Arc<Scenario>, seed: u64, t: u64) -> Outcome {
-    let p = if t == 0 {
-        0.0
-    } else {
-        MIX[(t - 1) as usize % MIX.len()]
-    };
-    let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ t);
-    let mut decide = |obs: &Observation| -> Vec<Option<MacroAction>> {
-        (0..obs.must_decide.len())
-            .map(|i| {
-                obs.must_decide[i].then(|| {
-                    if p > 0.0 && rng.random_bool(p) {
-                        random_valid(&obs.avail[i], &mut rng)
-                    } else {
-                        preferred(&CHASE, &obs.avail[i])
-                    }
-                })
-            })
-            .collect()
-    };
-    play(sc, seed, |_, obs| decide(obs)).0
-}
-
-/// What the tries found on one layout.
-#[derive(Clone, Copy, Default)]
-struct Found {
-    /// The first try that wins (None: none of them).
-    win: Option<u64>,
-    /// The first try that draws or wins.
-    draw: Option<u64>,
-}
-
-impl Found {
-    /// The best outcome of the tries.
-    fn best(&self) -> Outcome {
-        match (self.win, self.draw) {
-            (Some(_), _) => Outcome::Win,
-            (None, Some(_)) => Outcome::Draw,
-            (None, None) => Outcome::Loss,
-        }
-    }
-}
-
-/// Plays tries on the layout of `seed` until one wins or `tries` have been played.
-fn layout(sc: &Arc<Scenario>, seed: u64, tries: u64) -> Found {
-    let mut found = Found::default();
-    for t in 0..tries {
-        match attempt(sc, seed, t) {
-            Outcome::Win => {
-                found.win = Some(t);
-                found.draw = found.draw.or(Some(t));
-                break;
-            }
-            Outcome::Draw => found.draw = found.draw.or(Some(t)),
-            Outcome::Loss => {}
-        }
-    }
-    found
-}
+use common::{fail, layout_seed, write_outcomes};
+use swarm_sim::yardstick::{bound_layouts, LayoutBound};
+use swarm_sim::{scenario_from, Env, EnvOptions};
 
 fn main() {
     let (overrides, args): (Vec<String>, Vec<String>) =
@@ -117,12 +50,12 @@ fn main() {
         .map(|s| s.parse().unwrap_or_else(|_| fail(usage)));
     let sc =
         scenario_from(scale, "paper", None, &overrides).unwrap_or_else(|e| fail(&e.to_string()));
-    let results: Vec<Found> = (0..episodes)
-        .into_par_iter()
-        .map(|k| layout(&sc, layout_seed(eval_seed, k), tries))
-        .collect();
-    write_outcomes("WINNABLE_OUTCOMES", results.iter().map(Found::best));
-    let share = |pick: fn(&Found) -> Option<u64>, k: u64| {
+    let env = Env::new(sc, EnvOptions::default()).unwrap_or_else(|e| fail(&e.to_string()));
+    let seeds: Vec<u64> = (0..episodes).map(|k| layout_seed(eval_seed, k)).collect();
+    let results =
+        bound_layouts(&env, &seeds, tries, |_| {}).unwrap_or_else(|e| fail(&e.to_string()));
+    write_outcomes("WINNABLE_OUTCOMES", results.iter().map(LayoutBound::best));
+    let share = |pick: fn(&LayoutBound) -> Option<u64>, k: u64| {
         let n = results
             .iter()
             .filter(|r| pick(r).is_some_and(|t| t < k))

@@ -1,11 +1,11 @@
-//! What the `swarm-sim` examples share: the exit on bad input, "always chase", the
-//! layouts they play, one episode under a policy closure, and per-episode outcome
-//! files. Each example uses a part of it.
+//! What the `swarm-sim` examples share: the exit on bad input, "always chase" (from
+//! `swarm_sim::yardstick`), the layouts they play, one episode under a policy
+//! closure, and per-episode outcome files. Each example uses a part of it.
 #![allow(dead_code)]
 
 use std::sync::Arc;
-use swarm_sim::batch::episode_seed;
 use swarm_sim::rollout::play_out;
+use swarm_sim::yardstick::protocol_seed;
 use swarm_sim::{Env, EnvOptions, MacroAction, Observation, Outcome, Scenario, N_MACRO};
 
 /// Prints the reason and exits with code 2, the code for bad input.
@@ -15,19 +15,14 @@ pub fn fail(message: &str) -> ! {
 }
 
 /// Always chase: chase > support > search > escape (the preference `3201`).
-pub const CHASE: [MacroAction; N_MACRO] = [
-    MacroAction::Chase,
-    MacroAction::Support,
-    MacroAction::Search,
-    MacroAction::Escape,
-];
+pub const CHASE: [MacroAction; N_MACRO] = swarm_sim::yardstick::CHASE;
 
 /// The seed of layout `k`: with an EVAL_SEED exactly the layouts of `swarm eval
 /// --seed EVAL_SEED` (batches of 10 episodes), otherwise 200000 + k, the `heuristic`
 /// example's.
 pub fn layout_seed(eval_seed: Option<u64>, k: u64) -> u64 {
     match eval_seed {
-        Some(seed) => episode_seed(seed, k / 10 + 1, k % 10),
+        Some(seed) => protocol_seed(seed, 10, k),
         None => 200_000 + k,
     }
 }
