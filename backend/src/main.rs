@@ -4,6 +4,7 @@
 //! exits with code 2; it never panics with a backtrace.
 
 mod bench;
+mod bound;
 mod error;
 mod sim;
 mod train;
@@ -33,6 +34,8 @@ enum Command {
     /// Benchmarks of the hot paths.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// The winnable bound: the layouts of `swarm eval` that any of TRIES varied blue trajectories wins.
+    Bound(bound::BoundArgs),
 }
 
 fn main() -> ExitCode {
@@ -80,6 +83,7 @@ fn main() -> ExitCode {
         Command::Train(args) => train::run_train(args),
         Command::Eval(args) => train::run_eval(args),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Bound(args) => bound::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

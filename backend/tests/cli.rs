@@ -365,3 +365,66 @@ fn bad_training_input_exits_with_2_and_one_line() {
     );
     std::fs::remove_dir_all(tmp).ok();
 }
+
+#[test]
+fn bound_json_counts_the_layouts_of_swarm_eval() {
+    let args = [
+        "bound",
+        "--scenario",
+        "v4",
+        "--episodes",
+        "5",
+        "--batches",
+        "1",
+        "--tries",
+        "20",
+        "--json",
+    ];
+    let out = swarm(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 1, "exactly one line");
+    let l = &lines[0];
+    assert_keys(
+        l,
+        &["won", "drawn", "lost", "tries", "layouts", "win_share"],
+    );
+    let count = |k: &str| l[k].as_u64().unwrap();
+    assert_eq!(count("won") + count("drawn") + count("lost"), 5);
+    assert_eq!((count("layouts"), count("tries")), (5, 20));
+    assert_eq!(l["win_share"].as_f64().unwrap(), count("won") as f64 / 5.0);
+    // The layouts of `swarm eval --episodes 5 --batches 1 --seed 0`, as the library
+    // plays them.
+    use swarm_sim::yardstick::{bound_layouts, protocol_seeds, LayoutBound, Tally};
+    let sc = swarm_sim::scenario_from("v4", "paper", None, &[]).unwrap();
+    let env = swarm_sim::Env::new(sc, swarm_sim::EnvOptions::default()).unwrap();
+    let found = bound_layouts(&env, &protocol_seeds(0, 5, 1), 20, |_| {}).unwrap();
+    let tally: Tally = found.iter().map(LayoutBound::best).collect();
+    assert_eq!(
+        (count("won"), count("drawn"), count("lost")),
+        (tally.wins, tally.draws, tally.losses)
+    );
+    // Any thread count gives the same line.
+    let one = swarm(&[&args[..], &["--threads", "1"]].concat());
+    assert_eq!(json_lines(&one), lines);
+    let human = swarm(&["bound", "--episodes", "2", "--batches", "1", "--tries", "2"]);
+    assert!(human.status.success(), "{}", stderr(&human));
+    let text = String::from_utf8_lossy(&human.stdout);
+    assert_eq!(text.lines().count(), 1, "{text}");
+    assert!(text.contains("bound on 2 layouts"), "{text}");
+}
+
+#[test]
+fn bad_bound_input_exits_with_2_and_one_line() {
+    assert_input_error(&["bound", "--tries", "0"], "--tries");
+    assert_input_error(&["bound", "--episodes", "0"], "--episodes");
+    assert_input_error(&["bound", "--scenario", "x4"], "unknown scenario `x4`");
+    assert_input_error(
+        &["bound", "--set", "combat.rho_x=3"],
+        "unknown config key `combat.rho_x`",
+    );
+    assert_input_error(
+        &["bound", "--episodes", "1000000", "--batches", "1000"],
+        "more than 10000000 layouts",
+    );
+}
