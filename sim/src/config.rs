@@ -117,6 +117,17 @@ pub enum Timing {
     Event,
     /// Every `n_sync` steps, all live agents together, and at no other time.
     Sync,
+    /// Every step, every live agent picks a primitive command from the discrete set
+    /// `primitive_speeds` x `primitive_turns`: no macro level (the SMARL baseline).
+    Primitive,
+}
+
+fn default_primitive_speeds() -> Vec<f32> {
+    vec![0.0, 0.5, 1.0]
+}
+
+fn default_primitive_turns() -> Vec<f32> {
+    vec![-1.0, -0.5, 0.0, 0.5, 1.0]
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -131,6 +142,21 @@ pub struct MacroConfig {
     pub escape_lookahead: f32,
     /// Walls nearer than this push the escape direction back (m).
     pub escape_wall_range: f32,
+    /// `primitive` timing: the commanded speeds, as fractions of `robot.v_max`.
+    /// Absent in configs written before it existed: 0, 0.5, 1.
+    #[serde(default = "default_primitive_speeds")]
+    pub primitive_speeds: Vec<f32>,
+    /// `primitive` timing: the commanded turn rates, as fractions of `robot.omega_max`.
+    /// Absent in configs written before it existed: -1, -0.5, 0, 0.5, 1.
+    #[serde(default = "default_primitive_turns")]
+    pub primitive_turns: Vec<f32>,
+}
+
+impl MacroConfig {
+    /// Size of the discrete primitive command set of `primitive` timing.
+    pub fn primitive_count(&self) -> usize {
+        self.primitive_speeds.len() * self.primitive_turns.len()
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -311,6 +337,15 @@ impl Validate for GameConfig {
             1000.0,
             false,
         )?;
+        for (key, levels, lo) in [
+            ("macro_actions.primitive_speeds", &m.primitive_speeds, 0.0),
+            ("macro_actions.primitive_turns", &m.primitive_turns, -1.0),
+        ] {
+            check_range(&format!("{key} (count)"), levels.len(), 1, 32, false)?;
+            for v in levels {
+                check_range(key, *v, lo, 1.0, false)?;
+            }
+        }
         let e = &self.expert;
         check_range(
             "expert.group_distance",

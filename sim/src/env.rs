@@ -144,6 +144,8 @@ pub struct Env {
     launches: Vec<Launch>,
     prev_p: Vec<Point2<f32>>,
     sights: Vec<Sight>,
+    /// `primitive` timing: each blue agent's command for the step being taken.
+    primitive: Vec<Command>,
 }
 
 /// Seeds of the layout and episode random streams derived from one seed.
@@ -151,6 +153,23 @@ fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream);
     rng
+}
+
+/// Command `k` of the discrete set of `primitive` timing: speed level `k / turns` and
+/// turn level `k % turns` of `macro_actions.primitive_speeds` x `primitive_turns`,
+/// scaled by `robot.v_max` and `robot.omega_max` (so always within the command bounds).
+/// None past the end of the set.
+pub fn primitive_command(cfg: &crate::GameConfig, k: usize) -> Option<Command> {
+    let m = &cfg.macro_actions;
+    let turns = m.primitive_turns.len();
+    if turns == 0 || k >= m.primitive_count() {
+        return None;
+    }
+    let cmd = Command {
+        v_bar: m.primitive_speeds[k / turns] * cfg.robot.v_max,
+        omega_bar: m.primitive_turns[k % turns] * cfg.robot.omega_max,
+    };
+    Some(cmd.clamped(&cfg.robot))
 }
 
 /// Draws the layout that `Env::reset(seed)` uses.
@@ -184,6 +203,7 @@ impl Env {
             launches: Vec::new(),
             prev_p: Vec::new(),
             sights: Vec::new(),
+            primitive: Vec::new(),
         })
     }
 
@@ -291,6 +311,62 @@ impl Env {
         self.recording.take()
     }
 
+    /// One step under `primitive` timing: `commands[i]` is `Some(k)` (command `k` of
+    /// [`primitive_command`]) exactly for the blue agents that must decide (every live
+    /// agent, every step).
+    pub fn step_primitive(&mut self, commands: &[Option<usize>]) -> Result<StepOutput, SimError> {
+        let mut out = StepOutput::default();
+        self.step_primitive_into(commands, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Env::step_primitive`] into a reused output.
+    pub fn step_primitive_into(
+        &mut self,
+        commands: &[Option<usize>],
+        out: &mut StepOutput,
+    ) -> Result<(), SimError> {
+        if self.done {
+            return Err(SimError::Decision("the episode is over; call reset".into()));
+        }
+        let sc = self.world.scenario.clone();
+        if sc.cfg.macro_actions.timing != Timing::Primitive || self.opts.blue != Control::Agents {
+            return Err(SimError::Decision(
+                "primitive commands need `macro_actions.timing = \"primitive\"` and blue agents"
+                    .into(),
+            ));
+        }
+        let n = sc.n;
+        if commands.len() != n {
+            return Err(SimError::Decision(format!(
+                "expected {n} commands (one per blue agent), got {}",
+                commands.len()
+            )));
+        }
+        self.primitive.clear();
+        for (i, c) in commands.iter().enumerate() {
+            let cmd = match (self.last_obs.must_decide[i], c) {
+                (true, Some(k)) => primitive_command(&sc.cfg, *k).ok_or_else(|| {
+                    SimError::Decision(format!(
+                        "agent {i}: command {k} is outside the {} primitive commands",
+                        sc.cfg.macro_actions.primitive_count()
+                    ))
+                })?,
+                (true, None) => {
+                    return Err(SimError::Decision(format!(
+                        "agent {i} must choose a command at this step"
+                    )))
+                }
+                (false, Some(_)) => {
+                    return Err(SimError::Decision(format!("agent {i} is dead")));
+                }
+                (false, None) => Command::default(),
+            };
+            self.primitive.push(cmd);
+        }
+        self.advance(out)
+    }
+
     /// One step. `decisions[i]` must be `Some` exactly for the blue agents that must
     /// decide, with an available macro-action; with an expert or idle blue team pass
     /// an empty slice.
@@ -309,7 +385,19 @@ impl Env {
         if self.done {
             return Err(SimError::Decision("the episode is over; call reset".into()));
         }
+        if self.world.cfg().macro_actions.timing == Timing::Primitive
+            && self.opts.blue == Control::Agents
+        {
+            return Err(SimError::Decision(
+                "under primitive timing blue takes commands: use step_primitive".into(),
+            ));
+        }
         self.apply_decisions(decisions)?;
+        self.advance(out)
+    }
+
+    /// The step itself, once this step's decisions or commands are applied.
+    fn advance(&mut self, out: &mut StepOutput) -> Result<(), SimError> {
         let sc = self.world.scenario.clone();
         let n = sc.n;
         let m = 2 * n;
@@ -331,6 +419,10 @@ impl Env {
                 self.opts.red
             };
             match control {
+                Control::Agents if cfg.macro_actions.timing == Timing::Primitive => {
+                    let r = &mut self.world.robots[i];
+                    r.subgoal = r.p;
+                }
                 Control::Agents => {
                     let (q, sp) = macro_action::macro_subgoal(&self.world, i, &mut self.rng);
                     let r = &mut self.world.robots[i];
@@ -359,7 +451,10 @@ impl Env {
             }
         }
 
-        // 2. Primitive actions from the low level (all from the same snapshot).
+        // 2. Primitive actions from the low level (all from the same snapshot), or
+        //    blue's own commands under primitive timing.
+        let primitive =
+            cfg.macro_actions.timing == Timing::Primitive && self.opts.blue == Control::Agents;
         let commands: Vec<Command> = (0..m)
             .map(|i| {
                 let r = &self.world.robots[i];
@@ -367,6 +462,8 @@ impl Env {
                     || (r.team == Team::Red && self.opts.red == Control::Idle);
                 if !r.alive || idle {
                     Command::default()
+                } else if r.team == Team::Blue && primitive {
+                    self.primitive[i]
                 } else {
                     planner::plan(&self.world, i, r.subgoal)
                 }
@@ -446,7 +543,8 @@ impl Env {
                         },
                     );
                 let by_sync = timing == Timing::Sync && sync_now;
-                ended[i] = !r.alive || by_event || by_sync;
+                let by_step = timing == Timing::Primitive;
+                ended[i] = !r.alive || by_event || by_sync || by_step;
             }
             let engaged = r.alive && r.macro_action.is_engaging() && !(agent && ended[i]);
             self.world.robots[i].engaged = engaged;
@@ -516,6 +614,7 @@ impl Env {
                 && match timing {
                     Timing::Event => ended[i],
                     Timing::Sync => sync_now,
+                    Timing::Primitive => true,
                 }
         }));
         self.fill_observation(obs);
