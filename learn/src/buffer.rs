@@ -5,7 +5,6 @@
 use crate::ess::Episode;
 use rand::Rng;
 use std::collections::VecDeque;
-use swarm_sim::N_MACRO;
 
 #[derive(Clone, Debug, Default)]
 pub struct ReplayBuffer {
@@ -20,6 +19,8 @@ pub struct Batch {
     /// T: trained decision points per sequence (the batch holds T + 1).
     pub t: usize,
     pub n: usize,
+    /// A: actions per agent.
+    pub actions_n: usize,
     pub obs_len: usize,
     pub state_len: usize,
     pub d: usize,
@@ -28,8 +29,9 @@ pub struct Batch {
     /// [b, t+1, n]
     pub actions: Vec<i64>,
     pub decided: Vec<bool>,
+    pub advanced: Vec<bool>,
     pub alive: Vec<bool>,
-    /// [b, t+1, n, 4]
+    /// [b, t+1, n, A]
     pub avail: Vec<bool>,
     /// [b, t+1, state_len]
     pub state: Vec<f32>,
@@ -78,6 +80,7 @@ impl ReplayBuffer {
     pub fn sample(&self, b: usize, t: usize, rng: &mut impl Rng) -> Option<Batch> {
         let first = self.episodes.front()?.points.first()?;
         let n = first.actions.len();
+        let a_n = first.avail.len() / n;
         let obs_len = first.obs.len() / n;
         let state_len = first.state.len();
         let d = first.h_in.len() / n;
@@ -86,14 +89,16 @@ impl ReplayBuffer {
             b,
             t,
             n,
+            actions_n: a_n,
             obs_len,
             state_len,
             d,
             obs: vec![0.0; b * steps * n * obs_len],
             actions: vec![0; b * steps * n],
             decided: vec![false; b * steps * n],
+            advanced: vec![false; b * steps * n],
             alive: vec![false; b * steps * n],
-            avail: vec![false; b * steps * n * N_MACRO],
+            avail: vec![false; b * steps * n * a_n],
             state: vec![0.0; b * steps * state_len],
             h_in: vec![0.0; b * n * d],
             reward: vec![0.0; b * steps],
@@ -116,9 +121,10 @@ impl ReplayBuffer {
                     let a = st * n + i;
                     batch.actions[a] = i64::from(p.actions[i]);
                     batch.decided[a] = p.decided[i];
+                    batch.advanced[a] = p.advanced[i];
                     batch.alive[a] = p.alive[i];
-                    batch.avail[a * N_MACRO..(a + 1) * N_MACRO].copy_from_slice(&p.avail[i]);
                 }
+                batch.avail[st * n * a_n..(st + 1) * n * a_n].copy_from_slice(&p.avail);
                 batch.reward[st] = p.reward;
                 batch.tau[st] = p.tau as f32;
                 batch.terminal[st] = p.terminal;

@@ -10,17 +10,17 @@
 use crate::error::LearnError;
 use crate::ess::{DecisionPoint, Episode};
 use crate::learner::{Learner, Nets};
+use crate::policy::Policy;
 use crate::trainer::{Progress, RunSpec, Trainer};
 use burn::module::Module;
 use burn::prelude::Device;
 use burn::store::ModuleRecord;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use swarm_sim::perception::STATE_FEATURES;
-use swarm_sim::{Env, EnvOptions, N_MACRO};
 
-/// Format version of the checkpoint folder.
-pub const CHECKPOINT_VERSION: u32 = 1;
+/// Format version of the checkpoint folder. Version 2: networks of any row of the
+/// component table, and transitions with an `advanced` mask and any number of actions.
+pub const CHECKPOINT_VERSION: u32 = 2;
 
 #[derive(Serialize, Deserialize)]
 struct LearnerState {
@@ -41,6 +41,17 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, LearnError>
 /// Writes a checkpoint into `dir` (created if needed). Files are written to a
 /// temporary folder first and then renamed, so a crash never leaves half a checkpoint.
 pub fn save(trainer: &Trainer, dir: &Path) -> Result<(), LearnError> {
+    save_parts(trainer, dir, true)
+}
+
+/// Writes only what evaluating the run's policy needs (spec, progress, counters and
+/// the online networks; no targets, optimiser or buffer): a small folder that
+/// [`load_policy`] and `swarm eval --checkpoint` read, but that cannot be resumed.
+pub fn save_policy(trainer: &Trainer, dir: &Path) -> Result<(), LearnError> {
+    save_parts(trainer, dir, false)
+}
+
+fn save_parts(trainer: &Trainer, dir: &Path, resumable: bool) -> Result<(), LearnError> {
     let tmp = dir.with_extension("partial");
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).map_err(|e| LearnError::io(&tmp, e))?;
@@ -57,14 +68,16 @@ pub fn save(trainer: &Trainer, dir: &Path) -> Result<(), LearnError> {
         },
     )?;
     save_module(&l.nets, &tmp.join("nets.bpk"))?;
-    save_module(&l.target, &tmp.join("target.bpk"))?;
-    let optim = tmp.join("optim.bin");
-    l.optim
-        .save(&optim)
-        .map_err(|e| LearnError::io(&optim, e))?;
-    let buffer = tmp.join("buffer.bin");
-    std::fs::write(&buffer, encode_buffer(trainer.buffer.episodes()))
-        .map_err(|e| LearnError::io(&buffer, e))?;
+    if resumable {
+        save_module(&l.target, &tmp.join("target.bpk"))?;
+        let optim = tmp.join("optim.bin");
+        l.optim
+            .save(&optim)
+            .map_err(|e| LearnError::io(&optim, e))?;
+        let buffer = tmp.join("buffer.bin");
+        std::fs::write(&buffer, encode_buffer(trainer.buffer.episodes()))
+            .map_err(|e| LearnError::io(&buffer, e))?;
+    }
     if dir.exists() {
         std::fs::remove_dir_all(dir).map_err(|e| LearnError::io(dir, e))?;
     }
@@ -86,6 +99,9 @@ fn load_module(nets: Nets, path: &Path) -> Result<Nets, LearnError> {
 
 /// The spec of a checkpoint, without loading the networks.
 pub fn load_spec(dir: &Path) -> Result<RunSpec, LearnError> {
+    if !dir.exists() {
+        return Err(LearnError::checkpoint(dir, "does not exist"));
+    }
     if !dir.join("spec.json").exists() {
         return Err(LearnError::checkpoint(
             dir,
@@ -98,41 +114,45 @@ pub fn load_spec(dir: &Path) -> Result<RunSpec, LearnError> {
 /// The online networks of a checkpoint, for evaluation.
 pub fn load_nets(dir: &Path, device: &Device) -> Result<(RunSpec, Nets), LearnError> {
     let spec = load_spec(dir)?;
-    let sc = spec.scenario()?;
-    let env = Env::new(sc, EnvOptions::default())?;
-    let nets = Nets::new(
-        &spec.learn,
-        env.obs_features(),
-        STATE_FEATURES,
-        &device.clone().autodiff(),
-    );
+    check_version(dir)?;
+    let dims = spec.dims(&spec.scenario()?)?;
+    let nets = Nets::new(&spec.learn, &dims, &device.clone().autodiff());
     let nets = load_module(nets, &dir.join("nets.bpk"))?;
     Ok((spec, nets))
+}
+
+/// The greedy-acting policy of a checkpoint.
+pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunSpec, Policy), LearnError> {
+    let (spec, nets) = load_nets(dir, device)?;
+    let dims = spec.dims(&spec.scenario()?)?;
+    let policy = Policy::new(&nets.actor, dims, spec.learn.network.d);
+    Ok((spec, policy))
+}
+
+fn check_version(dir: &Path) -> Result<(), LearnError> {
+    let state: LearnerState = read_json(&dir.join("learner.json"))?;
+    if state.version != CHECKPOINT_VERSION {
+        return Err(LearnError::checkpoint(
+            dir,
+            format!(
+                "version {} (this build reads {CHECKPOINT_VERSION}; retrain the run)",
+                state.version
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Restores a trainer exactly as it was saved.
 pub fn load(dir: &Path, device: &Device) -> Result<Trainer, LearnError> {
     let spec = load_spec(dir)?;
     let progress: Progress = read_json(&dir.join("progress.json"))?;
+    check_version(dir)?;
     let state: LearnerState = read_json(&dir.join("learner.json"))?;
-    if state.version != CHECKPOINT_VERSION {
-        return Err(LearnError::checkpoint(
-            dir,
-            format!(
-                "version {} (this build reads {CHECKPOINT_VERSION})",
-                state.version
-            ),
-        ));
-    }
     let scenario = spec.scenario()?;
     let env = spec.env(&scenario)?;
-    let mut learner = Learner::new(
-        spec.learn.clone(),
-        env.obs_features(),
-        STATE_FEATURES,
-        device,
-        spec.seed,
-    );
+    let dims = spec.dims(&scenario)?;
+    let mut learner = Learner::new(spec.learn.clone(), dims, device, spec.seed);
     learner.nets = load_module(learner.nets, &dir.join("nets.bpk"))?;
     learner.target = load_module(learner.target, &dir.join("target.bpk"))?.no_grad();
     let optim = dir.join("optim.bin");
@@ -178,23 +198,32 @@ fn put_bools(out: &mut Vec<u8>, v: impl Iterator<Item = bool>) {
 pub fn encode_buffer<'a>(episodes: impl Iterator<Item = &'a Episode>) -> Vec<u8> {
     let episodes: Vec<&Episode> = episodes.collect();
     let mut out = Vec::new();
-    out.extend_from_slice(b"SWRB");
+    out.extend_from_slice(b"SWR2");
     put_u32(&mut out, episodes.len() as u32);
     let first = episodes.iter().find_map(|e| e.points.first());
-    let (n, obs, state, h) = first.map_or((0, 0, 0, 0), |p| {
-        (p.actions.len(), p.obs.len(), p.state.len(), p.h_in.len())
+    let (n, obs, state, h, avail) = first.map_or((0, 0, 0, 0, 0), |p| {
+        (
+            p.actions.len(),
+            p.obs.len(),
+            p.state.len(),
+            p.h_in.len(),
+            p.avail.len(),
+        )
     });
-    for v in [n, obs, state, h] {
+    for v in [n, obs, state, h, avail] {
         put_u32(&mut out, v as u32);
     }
     for ep in episodes {
         put_u32(&mut out, ep.points.len() as u32);
         for p in &ep.points {
             put_f32s(&mut out, &p.obs);
-            out.extend_from_slice(&p.actions);
+            for a in &p.actions {
+                out.extend_from_slice(&a.to_le_bytes());
+            }
             put_bools(&mut out, p.decided.iter().copied());
+            put_bools(&mut out, p.advanced.iter().copied());
             put_bools(&mut out, p.alive.iter().copied());
-            put_bools(&mut out, p.avail.iter().flatten().copied());
+            put_bools(&mut out, p.avail.iter().copied());
             put_f32s(&mut out, &p.state);
             put_f32s(&mut out, &p.h_in);
             put_f32s(&mut out, &[p.reward]);
@@ -241,11 +270,12 @@ impl Reader<'_> {
 /// Decodes what [`encode_buffer`] wrote.
 pub fn decode_buffer(bytes: &[u8]) -> Result<Vec<Episode>, String> {
     let mut r = Reader { bytes, at: 0 };
-    if r.take(4)? != b"SWRB" {
+    if r.take(4)? != b"SWR2" {
         return Err("not a replay buffer file".into());
     }
     let count = r.u32()? as usize;
-    let (n, obs, state, h) = (
+    let (n, obs, state, h, avail_len) = (
+        r.u32()? as usize,
         r.u32()? as usize,
         r.u32()? as usize,
         r.u32()? as usize,
@@ -257,14 +287,15 @@ pub fn decode_buffer(bytes: &[u8]) -> Result<Vec<Episode>, String> {
         let mut ep = Episode::default();
         for _ in 0..points {
             let obs_v = r.f32s(obs)?;
-            let actions = r.take(n)?.to_vec();
-            let decided = r.bools(n)?;
-            let alive = r.bools(n)?;
-            let flat = r.bools(n * N_MACRO)?;
-            let avail = flat
-                .chunks_exact(N_MACRO)
-                .map(|c| [c[0], c[1], c[2], c[3]])
+            let actions = r
+                .take(2 * n)?
+                .chunks_exact(2)
+                .map(|c| u16::from_le_bytes([c[0], c[1]]))
                 .collect();
+            let decided = r.bools(n)?;
+            let advanced = r.bools(n)?;
+            let alive = r.bools(n)?;
+            let avail = r.bools(avail_len)?;
             let state_v = r.f32s(state)?;
             let h_in = r.f32s(h)?;
             let reward = r.f32s(1)?[0];
@@ -274,6 +305,7 @@ pub fn decode_buffer(bytes: &[u8]) -> Result<Vec<Episode>, String> {
                 obs: obs_v,
                 actions,
                 decided,
+                advanced,
                 alive,
                 avail,
                 state: state_v,

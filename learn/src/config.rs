@@ -18,6 +18,20 @@ pub enum Timing {
     Event,
     /// Every `n_sync` steps of the game config (the no-EDM ablation).
     Sync,
+    /// Every step, a primitive command from the game's discrete set; no macro level
+    /// (SMARL).
+    Primitive,
+}
+
+impl Timing {
+    /// The game's `macro_actions.timing` value for this timing.
+    pub fn game_name(self) -> &'static str {
+        match self {
+            Timing::Event => "event",
+            Timing::Sync => "sync",
+            Timing::Primitive => "primitive",
+        }
+    }
 }
 
 /// How experience is turned into transitions.
@@ -26,6 +40,13 @@ pub enum Timing {
 pub enum Experience {
     /// ESS: one joint transition per decision point, rewards summed in between.
     Ess,
+    /// One joint transition every primitive step, with every agent's current
+    /// macro-action, its current observation and the per-step reward; the actors'
+    /// hidden states advance every step (the no-ESS ablation).
+    PerStep,
+    /// Independent per-agent transitions: from each agent's decision to its own next
+    /// decision (or its death, or the end), its reward summed over its macro-action.
+    PerAgent,
 }
 
 /// The per-agent network.
@@ -34,6 +55,10 @@ pub enum Experience {
 pub enum Actor {
     /// Tokens [h, E z_1, ..., E z_I], masked self-attention, new h at token 0.
     Transformer,
+    /// Flattened observation, linear, ReLU, GRU cell, linear to Q (hidden network.d).
+    MlpGru,
+    /// No per-agent network: the `central` mixer's network acts for every agent.
+    None,
 }
 
 /// How agent Q-values are mixed into Q_tot.
@@ -42,6 +67,14 @@ pub enum Actor {
 pub enum Mixer {
     /// Tokens [h_1..h_N, w_b1, w_W2, w_b2, E_s s_1..E_s s_I]; monotone mixing.
     Transformer,
+    /// The standard QMIX hypernetworks on the flattened global state.
+    Qmix,
+    /// Independent learners: no Q_tot, each agent's own TD loss only.
+    None,
+    /// One network on the global state that outputs every agent's Q and acts for
+    /// all of them; Q_tot is the sum of the live agents' Q (the joint action space
+    /// is too large for one Q per joint action).
+    Central,
 }
 
 /// A row of the component table.
@@ -54,7 +87,8 @@ pub struct Components {
     pub mixer: Mixer,
 }
 
-/// The presets of learning.md that this build implements, as rows of the table.
+/// The presets of learning.md, as rows of the component table: the method and its
+/// baselines (paper Fig. 2), then the ablations (Fig. 3).
 pub const PRESETS: &[(&str, Components)] = &[
     (
         "ours",
@@ -66,6 +100,42 @@ pub const PRESETS: &[(&str, Components)] = &[
         },
     ),
     (
+        "smarl",
+        Components {
+            timing: Timing::Primitive,
+            experience: Experience::PerStep,
+            actor: Actor::MlpGru,
+            mixer: Mixer::Qmix,
+        },
+    ),
+    (
+        "fc_hmarl",
+        Components {
+            timing: Timing::Event,
+            experience: Experience::Ess,
+            actor: Actor::None,
+            mixer: Mixer::Central,
+        },
+    ),
+    (
+        "fd_hmarl",
+        Components {
+            timing: Timing::Event,
+            experience: Experience::PerAgent,
+            actor: Actor::MlpGru,
+            mixer: Mixer::None,
+        },
+    ),
+    (
+        "ctde_hmarl",
+        Components {
+            timing: Timing::Event,
+            experience: Experience::Ess,
+            actor: Actor::MlpGru,
+            mixer: Mixer::Qmix,
+        },
+    ),
+    (
         "no_edm",
         Components {
             timing: Timing::Sync,
@@ -74,7 +144,72 @@ pub const PRESETS: &[(&str, Components)] = &[
             mixer: Mixer::Transformer,
         },
     ),
+    (
+        "no_ess",
+        Components {
+            timing: Timing::Event,
+            experience: Experience::PerStep,
+            actor: Actor::Transformer,
+            mixer: Mixer::Transformer,
+        },
+    ),
+    (
+        "no_ta",
+        Components {
+            timing: Timing::Event,
+            experience: Experience::Ess,
+            actor: Actor::MlpGru,
+            mixer: Mixer::Transformer,
+        },
+    ),
+    (
+        "no_tc",
+        Components {
+            timing: Timing::Event,
+            experience: Experience::Ess,
+            actor: Actor::Transformer,
+            mixer: Mixer::Qmix,
+        },
+    ),
 ];
+
+/// The name of a component value as configs and `swarm presets` write it.
+pub fn component_name<T: Serialize>(value: &T) -> String {
+    serde_json::to_value(value)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
+
+impl Components {
+    /// The preset this row is, if any.
+    pub fn preset(&self) -> Option<&'static str> {
+        PRESETS.iter().find(|(_, c)| c == self).map(|(n, _)| *n)
+    }
+
+    /// Refuses rows that do not make a method.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |key: &str, message: &str| {
+            Err(ConfigError::Invalid {
+                key: key.into(),
+                message: message.into(),
+            })
+        };
+        if (self.actor == Actor::None) != (self.mixer == Mixer::Central) {
+            return invalid(
+                "method.actor",
+                "`none` goes with the `central` mixer, which acts for every agent, and only with it",
+            );
+        }
+        if self.experience == Experience::PerAgent && self.mixer != Mixer::None {
+            return invalid(
+                "method.mixer",
+                "`per_agent` experience has no joint transitions to mix: use mixer `none`",
+            );
+        }
+        Ok(())
+    }
+}
 
 /// Names of the implemented presets.
 pub fn preset_names() -> Vec<&'static str> {
@@ -88,6 +223,21 @@ pub struct NetworkConfig {
     pub heads: usize,
     pub blocks: usize,
     pub ff: usize,
+    /// QMIX mixer: width of the mixing layer (the hypernetworks' output).
+    /// Absent in checkpoints written before it existed: 32.
+    #[serde(default = "default_qmix_embed")]
+    pub qmix_embed: usize,
+    /// QMIX mixer: hidden width of the hypernetworks. Absent before it existed: 64.
+    #[serde(default = "default_hypernet")]
+    pub hypernet: usize,
+}
+
+fn default_qmix_embed() -> usize {
+    32
+}
+
+fn default_hypernet() -> usize {
+    64
 }
 
 /// How target networks follow the online networks.
@@ -150,6 +300,17 @@ pub struct TrainConfig {
     pub opponent: Opponent,
     pub fixed_layout: bool,
     pub checkpoint_every: u64,
+    /// Episodes between periodic greedy evaluations on the validation layouts (0: none).
+    /// Absent in checkpoints written before it existed: 0.
+    #[serde(default)]
+    pub eval_every: u64,
+    /// Validation layouts per periodic evaluation. Absent before it existed: 20.
+    #[serde(default = "default_eval_episodes")]
+    pub eval_episodes: u64,
+}
+
+fn default_eval_episodes() -> u64 {
+    20
 }
 
 /// Everything that defines a learning run besides the game.
@@ -202,6 +363,9 @@ impl Validate for LearnConfig {
         }
         check_range("network.blocks", n.blocks, 1, 16, false)?;
         check_range("network.ff", n.ff, 1, 8192, false)?;
+        check_range("network.qmix_embed", n.qmix_embed, 1, 4096, false)?;
+        check_range("network.hypernet", n.hypernet, 1, 8192, false)?;
+        self.method.validate()?;
         let t = &self.train;
         check_range("train.episodes", t.episodes, 1, 10_000_000, false)?;
         check_range("train.gamma", t.gamma, 0.0, 1.0, false)?;
@@ -243,6 +407,8 @@ impl Validate for LearnConfig {
             10_000_000,
             false,
         )?;
+        check_range("train.eval_every", t.eval_every, 0, 10_000_000, false)?;
+        check_range("train.eval_episodes", t.eval_episodes, 1, 100_000, false)?;
         check_range(
             "train.checkpoint_every",
             t.checkpoint_every,

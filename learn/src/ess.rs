@@ -1,116 +1,209 @@
-//! The experience selection scheme (ESS): from an event-driven episode, one joint
-//! transition per decision point (a step at which at least one agent starts a new
-//! macro-action).
+//! The experience selection scheme (ESS), and the two kinds of experience it is
+//! compared with, as one collector.
 //!
-//! At each decision point the collector stores the joint macro observation, in which
-//! agents that did not decide keep the observation of their own last decision, the
-//! joint macro-action (held actions for them), the mask of agents that decided, the
-//! avail masks, the global state and each agent's actor input hidden state; the
-//! shared reward summed until the next decision point, the steps elapsed (tau) and
-//! whether the episode ended there are filled in when that span closes.
+//! - `ess`: one joint transition per decision point (a step at which at least one agent
+//!   starts a new macro-action). Agents that did not decide keep the observation, avail
+//!   mask and macro-action of their own last decision; the shared reward is summed until
+//!   the next decision point and `tau` counts the steps in between.
+//! - `per_step`: one joint transition every step, with every live agent's current
+//!   observation and current macro-action (held or new) and the step's reward; every
+//!   live agent's hidden state advances each step.
+//! - `per_agent`: independent transitions, one sequence per agent: from each of its
+//!   decisions to its own next one (or its death, or the end of the episode), with the
+//!   shared reward summed over its own macro-action and `tau` its own steps.
+//!
+//! Each point also stores every agent's actor input hidden state (the hidden state that
+//! went into its last forward pass at acting time), so sampled sequences start their
+//! recurrent unroll where acting was.
 
-use swarm_sim::{Observation, N_MACRO};
+use crate::config::Experience;
 
-/// One joint transition.
+/// One transition (joint, or one agent's under `per_agent`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DecisionPoint {
-    /// N x I x n_f, with held rows for agents that did not decide.
+    /// N x I x n_f: each agent's observation at its last advance (its last decision
+    /// under `ess`, the current step under `per_step`).
     pub obs: Vec<f32>,
-    /// Macro-action index per agent (held for agents that did not decide).
-    pub actions: Vec<u8>,
+    /// Action index per agent (held for agents that did not decide).
+    pub actions: Vec<u16>,
+    /// The agent chose a new action here (the targets' argmax applies to it).
     pub decided: Vec<bool>,
+    /// The agent's observation and hidden state advance here (its own transition
+    /// starts here): the deciders under `ess`, every live agent under `per_step`.
+    pub advanced: Vec<bool>,
     pub alive: Vec<bool>,
-    /// Per agent (held for agents that did not decide).
-    pub avail: Vec<[bool; N_MACRO]>,
+    /// N x A avail masks (held with the observation).
+    pub avail: Vec<bool>,
     /// Global state, I x 5.
     pub state: Vec<f32>,
-    /// Actor input hidden state of each agent at its last decision (N x d).
+    /// Actor input hidden state of each agent (N x d).
     pub h_in: Vec<f32>,
-    /// Shared reward summed from this decision point to the next.
+    /// Shared reward summed from this point to the next.
     pub reward: f32,
-    /// Steps from this decision point to the next (or to the end).
+    /// Steps from this point to the next (or to the end).
     pub tau: u32,
-    /// The episode ended before another decision point.
+    /// The episode (or, under `per_agent`, the agent's life) ended before another point.
     pub terminal: bool,
 }
 
-/// A whole episode of decision points.
+/// A whole episode of points.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Episode {
     pub points: Vec<DecisionPoint>,
 }
 
-/// Builds the decision points of one episode as it is played.
+/// Builds the points of one episode as it is played.
 #[derive(Clone, Debug)]
 pub struct Collector {
     n: usize,
     obs_len: usize,
     d: usize,
+    actions: usize,
+    experience: Experience,
     held_obs: Vec<f32>,
-    held_actions: Vec<u8>,
-    held_avail: Vec<[bool; N_MACRO]>,
+    held_actions: Vec<u16>,
+    held_avail: Vec<bool>,
     episode: Episode,
+    /// `per_agent`: each agent's finished transitions and its open one.
+    own: Vec<Episode>,
+    open: Vec<Option<DecisionPoint>>,
+}
+
+/// What the acting loop saw at one point.
+pub struct PointInput<'a> {
+    /// Every agent's current observation (N x I x n_f).
+    pub obs: &'a [f32],
+    /// Every agent's current avail mask (N x A).
+    pub avail: &'a [bool],
+    pub state: &'a [f32],
+    /// `Some(action)` for the agents that decided now.
+    pub chosen: &'a [Option<u16>],
+    /// The agents whose observation and hidden state advanced now.
+    pub advanced: &'a [bool],
+    pub alive: &'a [bool],
+    /// Every agent's actor input hidden state (N x d).
+    pub h_in: &'a [f32],
 }
 
 impl Collector {
-    /// For N agents with observations of `obs_len` floats each and hidden width `d`.
-    pub fn new(n: usize, obs_len: usize, d: usize) -> Self {
+    /// For N agents with observations of `obs_len` floats each, hidden width `d` and
+    /// `actions` actions per agent.
+    pub fn new(n: usize, obs_len: usize, d: usize, actions: usize, experience: Experience) -> Self {
         Collector {
             n,
             obs_len,
             d,
+            actions,
+            experience,
             held_obs: vec![0.0; n * obs_len],
             held_actions: vec![0; n],
-            held_avail: vec![[false; N_MACRO]; n],
+            held_avail: vec![false; n * actions],
             episode: Episode::default(),
+            own: vec![Episode::default(); n],
+            open: vec![None; n],
         }
     }
 
-    /// A decision point: `actions[i]` is `Some` for the agents that decided now;
-    /// `h_in` is every agent's actor input hidden state at its last decision.
-    pub fn decision_point(
-        &mut self,
-        obs: &Observation,
-        actions: &[Option<u8>],
-        alive: &[bool],
-        h_in: &[f32],
-    ) {
-        debug_assert_eq!(h_in.len(), self.n * self.d);
-        for (i, a) in actions.iter().enumerate() {
-            if let Some(a) = a {
-                let rows = i * self.obs_len..(i + 1) * self.obs_len;
-                self.held_obs[rows.clone()].copy_from_slice(&obs.obs[rows]);
-                self.held_actions[i] = *a;
-                self.held_avail[i] = obs.avail[i];
+    /// Whether the acting loop must report a point at every step (not only at
+    /// decision points).
+    pub fn every_step(&self) -> bool {
+        self.experience == Experience::PerStep
+    }
+
+    /// A point of the episode.
+    pub fn point(&mut self, p: PointInput) {
+        let (n, len, a, d) = (self.n, self.obs_len, self.actions, self.d);
+        debug_assert_eq!(p.h_in.len(), n * d);
+        for i in 0..n {
+            if p.advanced[i] || p.chosen[i].is_some() {
+                self.held_obs[i * len..(i + 1) * len]
+                    .copy_from_slice(&p.obs[i * len..(i + 1) * len]);
+                self.held_avail[i * a..(i + 1) * a].copy_from_slice(&p.avail[i * a..(i + 1) * a]);
+            }
+            if let Some(action) = p.chosen[i] {
+                self.held_actions[i] = action;
             }
         }
+        if self.experience == Experience::PerAgent {
+            for i in 0..n {
+                let Some(action) = p.chosen[i] else { continue };
+                if let Some(prev) = self.open[i].take() {
+                    self.own[i].points.push(prev);
+                }
+                self.open[i] = Some(DecisionPoint {
+                    obs: p.obs[i * len..(i + 1) * len].to_vec(),
+                    actions: vec![action],
+                    decided: vec![true],
+                    advanced: vec![true],
+                    alive: vec![true],
+                    avail: p.avail[i * a..(i + 1) * a].to_vec(),
+                    state: p.state.to_vec(),
+                    h_in: p.h_in[i * d..(i + 1) * d].to_vec(),
+                    reward: 0.0,
+                    tau: 0,
+                    terminal: false,
+                });
+            }
+            return;
+        }
+        let advanced: Vec<bool> = (0..n)
+            .map(|i| p.advanced[i] || p.chosen[i].is_some())
+            .collect();
         self.episode.points.push(DecisionPoint {
             obs: self.held_obs.clone(),
             actions: self.held_actions.clone(),
-            decided: actions.iter().map(Option::is_some).collect(),
-            alive: alive.to_vec(),
+            decided: p.chosen.iter().map(Option::is_some).collect(),
+            advanced,
+            alive: p.alive.to_vec(),
             avail: self.held_avail.clone(),
-            state: obs.state.clone(),
-            h_in: h_in.to_vec(),
+            state: p.state.to_vec(),
+            h_in: p.h_in.to_vec(),
             reward: 0.0,
             tau: 0,
             terminal: false,
         });
     }
 
-    /// One env step's shared reward, credited to the span of the last decision point.
-    pub fn step(&mut self, reward: f32) {
+    /// One env step's shared reward, credited to the span of the last point (and,
+    /// under `per_agent`, to each agent's open transition); `alive_after` closes the
+    /// transitions of agents that died in the step.
+    pub fn step(&mut self, reward: f32, alive_after: &[bool]) {
         if let Some(p) = self.episode.points.last_mut() {
             p.reward += reward;
             p.tau += 1;
         }
+        for i in 0..self.n {
+            if let Some(p) = self.open[i].as_mut() {
+                p.reward += reward;
+                p.tau += 1;
+                if !alive_after[i] {
+                    p.terminal = true;
+                    self.own[i].points.push(self.open[i].take().expect("open"));
+                }
+            }
+        }
     }
 
-    /// Ends the episode: its last decision point is terminal.
-    pub fn finish(mut self) -> Episode {
+    /// Ends the episode: its last point (each agent's last transition under
+    /// `per_agent`) is terminal. Returns the episodes for the replay buffer: one joint
+    /// episode, or one per agent under `per_agent`.
+    pub fn finish(mut self) -> Vec<Episode> {
+        if self.experience == Experience::PerAgent {
+            for i in 0..self.n {
+                if let Some(mut p) = self.open[i].take() {
+                    p.terminal = true;
+                    self.own[i].points.push(p);
+                }
+            }
+            return self
+                .own
+                .into_iter()
+                .filter(|e| !e.points.is_empty())
+                .collect();
+        }
         if let Some(p) = self.episode.points.last_mut() {
             p.terminal = true;
         }
-        self.episode
+        vec![self.episode]
     }
 }

@@ -1,17 +1,20 @@
-//! Evaluation (paper Table II protocol): the greedy policy on fresh random layouts
-//! (or the training layout), `batches` batches of `episodes` episodes, reported as
-//! mean and standard deviation over the batches.
+//! Evaluation (paper Table II protocol): a blue player (a learned policy, or any other
+//! player such as a yardstick) on fresh random layouts (or the training layout),
+//! `batches` batches of `episodes` episodes, reported as mean and standard deviation
+//! over the batches, with every episode's outcome kept for paired comparisons.
+//!
+//! Episode e of batch b plays `env.reset(episode_seed(seed, b + 1, e))`: the same seed
+//! gives the same layouts to every player, so comparisons are paired.
 
-use crate::episode::play;
+use crate::episode::{play, EpisodeResult};
 use crate::error::LearnError;
-use crate::learner::Nets;
 use crate::policy::Policy;
 use crate::trainer::RunSpec;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use swarm_sim::batch::episode_seed;
-use swarm_sim::Outcome;
+use swarm_sim::{Env, Layout, Outcome, Recording};
 
 /// Where evaluation episodes start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -21,6 +24,36 @@ pub enum LayoutKind {
     Fresh,
     /// The training instance's layout.
     Train,
+}
+
+/// Which episodes an evaluation plays.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Seeds {
+    /// Episodes per batch.
+    pub episodes: u64,
+    pub batches: u64,
+    pub seed: u64,
+}
+
+impl Seeds {
+    /// The env seed of the k-th episode in batch-major order.
+    pub fn episode(&self, k: u64) -> u64 {
+        let per = self.episodes.max(1);
+        episode_seed(self.seed, k / per + 1, k % per)
+    }
+
+    pub fn total(&self) -> u64 {
+        self.episodes * self.batches
+    }
+}
+
+/// One evaluation episode, in layout order.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeOutcome {
+    pub seed: u64,
+    pub outcome: Outcome,
+    #[serde(rename = "return")]
+    pub ret: f32,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,6 +69,8 @@ pub struct EvalReport {
     pub episodes: u64,
     /// Share of the decisions that chose each macro-action (search, escape, support, chase).
     pub macro_action_shares: [f64; 4],
+    /// Every episode, in layout order (batch-major).
+    pub per_episode: Vec<EpisodeOutcome>,
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -45,65 +80,84 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// Evaluates the policy of `nets`: greedy with `epsilon = 0` (the protocol), and
-/// uniformly random valid macro-actions with `epsilon = 1` (the random baseline on
-/// exactly the same layouts and seeds).
+/// A callback that receives the recording of evaluation episode k (layout order).
+pub type OnRecording<'a> = &'a mut dyn FnMut(u64, Recording) -> Result<(), LearnError>;
+
+/// Evaluates `policy` for `spec`: greedy with `epsilon = 0` (the protocol), and
+/// uniformly random valid actions with `epsilon = 1` (the random baseline on exactly
+/// the same layouts and seeds). With `record`, every episode is recorded and handed to it.
 pub fn evaluate(
     spec: &RunSpec,
-    nets: &Nets,
-    episodes: u64,
-    batches: u64,
-    seed: u64,
+    policy: &Policy,
+    seeds: Seeds,
     layout: LayoutKind,
     epsilon: f32,
+    record: Option<OnRecording>,
 ) -> Result<EvalReport, LearnError> {
     let scenario = spec.scenario()?;
-    let mut env = spec.env(&scenario)?;
-    let policy = Policy::new(&nets.actor, scenario.rows());
+    let mut env = spec.env_recording(&scenario, record.is_some())?;
     let train_layout = match layout {
         LayoutKind::Train => Some(swarm_sim::env::draw_layout(&scenario, spec.seed)?),
         LayoutKind::Fresh => None,
     };
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut win_rates, mut returns) = (Vec::new(), Vec::new());
-    let (mut draws, mut losses, mut kills, mut deaths, mut total) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut rng = ChaCha8Rng::seed_from_u64(seeds.seed);
+    let acting = spec.acting(epsilon, false);
+    evaluate_with(
+        &mut env,
+        seeds,
+        train_layout.as_ref(),
+        record,
+        |env, layout, s| Ok(play(env, policy, layout, s, acting, &mut rng)?.0),
+    )
+}
+
+/// The protocol for any blue player: `play_one(env, layout, seed)` plays one episode
+/// in `env` from that layout (or the seed's fresh one) and seed.
+pub fn evaluate_with(
+    env: &mut Env,
+    seeds: Seeds,
+    layout: Option<&Layout>,
+    mut record: Option<OnRecording>,
+    mut play_one: impl FnMut(&mut Env, Option<&Layout>, u64) -> Result<EpisodeResult, LearnError>,
+) -> Result<EvalReport, LearnError> {
+    let (mut win_rates, mut batch_returns) = (Vec::new(), Vec::new());
+    let (mut draws, mut losses, mut kills, mut deaths) = (0u64, 0u64, 0u64, 0u64);
     let mut choices = [0u64; 4];
-    for b in 0..batches {
-        let mut wins = 0u64;
-        for e in 0..episodes {
-            let s = episode_seed(seed, b + 1, e);
-            let (r, _) = play(
-                &mut env,
-                &policy,
-                train_layout.as_ref(),
-                s,
-                epsilon,
-                &mut rng,
-                false,
-            )?;
+    let mut per_episode = Vec::with_capacity(seeds.total() as usize);
+    for b in 0..seeds.batches {
+        let (mut wins, mut ret) = (0u64, 0.0f64);
+        for e in 0..seeds.episodes {
+            let k = b * seeds.episodes + e;
+            let s = seeds.episode(k);
+            let r = play_one(env, layout, s)?;
+            if let (Some(cb), Some(rec)) = (record.as_mut(), env.take_recording()) {
+                cb(k, rec)?;
+            }
             match r.outcome {
                 Outcome::Win => wins += 1,
                 Outcome::Draw => draws += 1,
                 Outcome::Loss => losses += 1,
             }
-            returns.push(f64::from(r.ret));
+            ret += f64::from(r.ret);
             kills += r.kills as u64;
+            deaths += r.deaths as u64;
             for (c, n) in choices.iter_mut().zip(r.choices) {
                 *c += n;
             }
-            deaths += r.deaths as u64;
-            total += 1;
+            per_episode.push(EpisodeOutcome {
+                seed: s,
+                outcome: r.outcome,
+                ret: r.ret,
+            });
         }
-        win_rates.push(wins as f64 / episodes.max(1) as f64);
+        let per = seeds.episodes.max(1) as f64;
+        win_rates.push(wins as f64 / per);
+        batch_returns.push(ret / per);
     }
-    // Returns: mean and std of the per-batch mean return.
-    let batch_returns: Vec<f64> = returns
-        .chunks(episodes.max(1) as usize)
-        .map(|c| c.iter().sum::<f64>() / c.len() as f64)
-        .collect();
+    // Win rate and return: mean and std of the per-batch means.
     let (wm, ws) = mean_std(&win_rates);
     let (rm, rs) = mean_std(&batch_returns);
-    let t = total.max(1) as f64;
+    let t = seeds.total().max(1) as f64;
     Ok(EvalReport {
         win_rate_mean: wm,
         win_rate_std: ws,
@@ -113,10 +167,37 @@ pub fn evaluate(
         loss_rate: losses as f64 / t,
         kills_mean: kills as f64 / t,
         deaths_mean: deaths as f64 / t,
-        episodes: total,
+        episodes: seeds.total(),
         macro_action_shares: {
             let all = choices.iter().sum::<u64>().max(1) as f64;
             choices.map(|c| c as f64 / all)
         },
+        per_episode,
+    })
+}
+
+/// Evaluates a yardstick (a built-in blue policy of `swarm_sim::yardstick`) on the
+/// protocol's episodes of `seeds`, in `spec`'s game, exactly as [`evaluate`] plays a
+/// learned policy: the same layouts and env seeds, the same report.
+pub fn evaluate_yardstick(
+    spec: &RunSpec,
+    yardstick: swarm_sim::yardstick::Yardstick,
+    seeds: Seeds,
+    record: Option<OnRecording>,
+) -> Result<EvalReport, LearnError> {
+    let scenario = spec.scenario()?;
+    let mut env = spec.env_recording(&scenario, record.is_some())?;
+    evaluate_with(&mut env, seeds, None, record, |env, _, s| {
+        let y = swarm_sim::yardstick::play_yardstick(env, yardstick, s)?;
+        Ok(EpisodeResult {
+            ret: y.ret,
+            outcome: y.outcome,
+            steps: y.steps,
+            decisions: y.decisions.iter().sum(),
+            decision_points: 0,
+            kills: y.kills,
+            deaths: y.deaths,
+            choices: y.decisions,
+        })
     })
 }

@@ -1,45 +1,50 @@
 //! The generic learner: online and target networks, Adam with global-norm clipping,
-//! and one QMIX train step over a batch of ESS sequences.
+//! and one QMIX train step over a batch of sampled sequences. Every method of the
+//! component table runs through this one step; the components only choose the
+//! networks and which loss terms exist.
 //!
 //! The train step, in order:
-//! 1. Unroll the actor over the T + 1 decision points of each sequence, all B x N
-//!    agent-samples of a point in one batched pass. An agent's hidden input advances
-//!    only at its own decisions, so agents that did not decide recompute exactly the
-//!    Q of their last decision (they enter the mixer with their held action).
+//! 1. Unroll the actor over the T + 1 points of each sequence, all B x N agent-samples
+//!    of a point in one batched pass. An agent's hidden input advances only where it
+//!    `advanced` (its own decisions under ESS, every step under `per_step`), so agents
+//!    that did not decide recompute exactly the Q of their last decision (they enter the
+//!    mixer with their held action). The central network reads the global state instead.
 //! 2. Unroll the mixer over the points (recurrent hyper tokens, zero at the start of a
-//!    sampled sequence) to get Q_tot of the taken joint macro-action.
+//!    sampled sequence) to get Q_tot of the taken joint action: the Transformer mixer,
+//!    QMIX's hypernetworks, the sum of the agents' Q (central), or none.
 //! 3. Double-Q targets: y = R + gamma^tau (1 - done) Q_tot'(next point), the next
 //!    actions chosen by the online actor among the avail actions (held actions for
 //!    agents that do not decide there), valued by the target networks.
-//! 4. Loss = mean TD error^2 of Q_tot + w x mean per-agent TD error^2 (eqs. 14-17).
+//! 4. The per-agent loss of eqs. 14-15: each agent's Q of its action against a target
+//!    that bootstraps from the agent's OWN next point (where it advances again, inside
+//!    the sequence), with the shared reward summed over its whole macro-action and the
+//!    discount over its own elapsed steps ([`agent_targets`]). Samples whose next own
+//!    point falls outside the sequence are masked out.
+//!
+//! Loss = mean TD error^2 of Q_tot + w x mean per-agent TD error^2; with mixer `none`
+//! (independent learners) the per-agent loss alone.
 
 use crate::buffer::Batch;
-use crate::config::{LearnConfig, TargetUpdate};
-use crate::nets::actor::TransformerActor;
-use crate::nets::mixer::{TransformerMixer, HYPER_TOKENS};
+use crate::config::{LearnConfig, Mixer, TargetUpdate};
+use crate::nets::mixer::HYPER_TOKENS;
+use crate::nets::{ActorNet, Dims, MixerNet};
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use std::collections::HashMap;
-use swarm_sim::N_MACRO;
 
-/// Both networks of a method, as one module (one optimiser, one checkpoint).
+/// The networks of a method, as one module (one optimiser, one checkpoint).
 #[derive(Module, Debug)]
 pub struct Nets {
-    pub actor: TransformerActor,
-    pub mixer: TransformerMixer,
+    pub actor: ActorNet,
+    pub mixer: Option<MixerNet>,
 }
 
 impl Nets {
-    pub fn new(
-        cfg: &LearnConfig,
-        obs_features: usize,
-        state_features: usize,
-        device: &Device,
-    ) -> Self {
+    pub fn new(cfg: &LearnConfig, dims: &Dims, device: &Device) -> Self {
         Nets {
-            actor: TransformerActor::new(&cfg.network, obs_features, device),
-            mixer: TransformerMixer::new(&cfg.network, state_features, device),
+            actor: ActorNet::new(cfg, dims, device),
+            mixer: MixerNet::new(cfg, dims, device),
         }
     }
 }
@@ -55,6 +60,7 @@ pub struct TrainStats {
 
 pub struct Learner {
     pub cfg: LearnConfig,
+    pub dims: Dims,
     pub nets: Nets,
     pub target: Nets,
     pub optim: ModuleOptimizer,
@@ -79,16 +85,124 @@ fn ints<const D: usize>(data: &[i64], shape: [usize; D], device: &Device) -> Ten
 /// threads would interleave their draws. Seeding and initialisation hold this lock.
 static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// The per-agent targets of a batch, computed on the host from its rewards, steps
+/// and flags: y[b, k, i] = C[b, k, i] + sum_j W[b, i, k, j] Q'_i(point j), over the
+/// trained points k < T and every point j <= T; `mask` is 1 where the sample trains.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentTargets {
+    /// [b, t, n]
+    pub c: Vec<f32>,
+    /// [b, n, t, t + 1]
+    pub w: Vec<f32>,
+    /// [b, t, n]
+    pub mask: Vec<f32>,
+}
+
+/// The per-agent targets of eqs. 14-15, bootstrapping from each agent's own next point.
+///
+/// For agent i advancing at point k (valid), walk the points j = k, k + 1, ...: add the
+/// span reward R_j discounted by the continuation so far, and multiply the continuation
+/// by c_j = gamma^tau_j (plain gamma without `gamma_tau`). The walk ends at
+/// - a terminal span: the target is the summed reward (no bootstrap);
+/// - a point where the agent is dead: the same (a dead agent's value is 0);
+/// - the agent's own next point k': the target bootstraps from Q'_i at k' (TD(lambda):
+///   G_k = R + D ((1 - lambda) Q'_k' + lambda G_k'), G_k' = Q'_k' when k' has no target
+///   of its own);
+/// - the end of the sequence before any of these: the sample is masked out.
+pub fn agent_targets(
+    batch: &Batch,
+    gamma: f32,
+    gamma_tau: bool,
+    lambda: f32,
+    reward_scale: f32,
+) -> AgentTargets {
+    let (b, t, n) = (batch.b, batch.t, batch.n);
+    let steps = t + 1;
+    let mut out = AgentTargets {
+        c: vec![0.0; b * t * n],
+        w: vec![0.0; b * n * t * steps],
+        mask: vec![0.0; b * t * n],
+    };
+    for s in 0..b {
+        let at = |k: usize| s * steps + k;
+        let cont = |k: usize| {
+            if gamma_tau {
+                gamma.powf(batch.tau[at(k)])
+            } else {
+                gamma
+            }
+        };
+        for i in 0..n {
+            let agent = |k: usize| at(k) * n + i;
+            // Per own point k (trained), its (C, W row) once resolved; walk backwards so
+            // that G_k' is known when k needs it.
+            let mut rows: Vec<Option<(f32, Vec<f32>)>> = vec![None; t];
+            for k in (0..t).rev() {
+                if !(batch.valid[at(k)] && batch.advanced[agent(k)] && batch.alive[agent(k)]) {
+                    continue;
+                }
+                let (mut r, mut disc) = (0.0f32, 1.0f32);
+                let mut resolved = None;
+                for j in k..steps {
+                    if !batch.valid[at(j)] {
+                        break;
+                    }
+                    if j > k {
+                        if !batch.alive[agent(j)] {
+                            resolved = Some((r, vec![0.0; steps]));
+                            break;
+                        }
+                        if batch.advanced[agent(j)] {
+                            let mut w = vec![0.0; steps];
+                            let mut c = r;
+                            match rows
+                                .get(j)
+                                .and_then(Option::as_ref)
+                                .filter(|_| lambda > 0.0)
+                            {
+                                Some((c_next, w_next)) => {
+                                    w[j] += disc * (1.0 - lambda);
+                                    c += disc * lambda * c_next;
+                                    for (x, y) in w.iter_mut().zip(w_next) {
+                                        *x += disc * lambda * y;
+                                    }
+                                }
+                                None => w[j] += disc,
+                            }
+                            resolved = Some((c, w));
+                            break;
+                        }
+                    }
+                    if j == t {
+                        break; // the sequence ends before the agent's next point
+                    }
+                    r += disc * batch.reward[at(j)] * reward_scale;
+                    if batch.terminal[at(j)] {
+                        resolved = Some((r, vec![0.0; steps]));
+                        break;
+                    }
+                    disc *= cont(j);
+                }
+                rows[k] = resolved;
+            }
+            for (k, row) in rows.into_iter().enumerate() {
+                if let Some((c, w)) = row {
+                    let ti = (s * t + k) * n + i;
+                    out.c[ti] = c;
+                    out.mask[ti] = 1.0;
+                    let base = ((s * n + i) * t + k) * steps;
+                    out.w[base..base + steps].copy_from_slice(&w);
+                }
+            }
+        }
+    }
+    out
+}
+
 impl Learner {
     /// A learner on `device` (gradients are enabled on it here), its networks
     /// initialised from `seed`.
-    pub fn new(
-        cfg: LearnConfig,
-        obs_features: usize,
-        state_features: usize,
-        device: &Device,
-        seed: u64,
-    ) -> Self {
+    pub fn new(cfg: LearnConfig, dims: Dims, device: &Device, seed: u64) -> Self {
         let device = device.clone().autodiff();
         let nets = {
             let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
@@ -96,12 +210,13 @@ impl Learner {
             // Materialise the lazily initialised parameters before cloning: clones share
             // the lazy state, and `no_grad` on an uninitialised clone would initialise the
             // online network without gradients too.
-            Nets::new(&cfg, obs_features, state_features, &device).train()
+            Nets::new(&cfg, &dims, &device).train()
         };
         let target = nets.clone().no_grad();
         let optim = AdamConfig::new().init();
         Learner {
             cfg,
+            dims,
             nets,
             target,
             optim,
@@ -148,15 +263,16 @@ impl Learner {
     /// The loss of a batch and its parts.
     pub fn loss(&self, batch: &Batch) -> (Tensor<1>, TrainStats) {
         let dev = &self.device;
-        let (b, t, n, d) = (batch.b, batch.t, batch.n, batch.d);
+        let (b, t, n, d, na) = (batch.b, batch.t, batch.n, batch.d, batch.actions_n);
         let steps = t + 1;
-        let rows = batch.obs_len / self.obs_features();
-        let nf = self.obs_features();
-        let srows = batch.state_len / self.state_features();
-        let sf = self.state_features();
+        let nf = self.dims.obs_features;
+        let rows = batch.obs_len / nf;
+        let sf = self.dims.state_features;
+        let srows = batch.state_len / sf;
         let obs = floats(&batch.obs, [b, steps, n, rows, nf], dev);
         let state = floats(&batch.state, [b, steps, srows, sf], dev);
         let decided = bools(&batch.decided, [b, steps, n], dev);
+        let advanced = bools(&batch.advanced, [b, steps, n], dev);
         let alive = floats(
             &batch
                 .alive
@@ -167,38 +283,43 @@ impl Learner {
             dev,
         );
         let actions = ints(&batch.actions, [b, steps, n], dev);
-        let avail = bools(&batch.avail, [b, steps, n, N_MACRO], dev);
+        let avail = bools(&batch.avail, [b, steps, n, na], dev);
         let h0 = floats(&batch.h_in, [b * n, d], dev);
 
-        // 1. Actor unrolls (online and target) over all points.
-        let unroll = |actor: &TransformerActor| {
+        // 1. Actor unrolls (online and target) over all points: Q [b, steps, n, A] and,
+        //    for per-agent actors, hidden states [b, steps, n, d].
+        let unroll = |actor: &ActorNet| -> (Tensor<4>, Option<Tensor<4>>) {
+            if let Some(central) = actor.central() {
+                let q = central.forward(state.clone().reshape([b * steps, srows, sf]));
+                return (q.reshape([b, steps, n, na]), None);
+            }
             let mut h_in = h0.clone();
             let mut h_out: Option<Tensor<2>> = None;
             let mut qs = Vec::with_capacity(steps);
             let mut hs = Vec::with_capacity(steps);
             for k in 0..steps {
                 if let Some(h_cur) = h_out.take() {
-                    let dec = decided
+                    let adv = advanced
                         .clone()
                         .narrow(1, k, 1)
                         .reshape([b * n, 1])
                         .expand([b * n, d]);
-                    h_in = h_in.mask_where(dec, h_cur);
+                    h_in = h_in.mask_where(adv, h_cur);
                 }
                 let o = obs.clone().narrow(1, k, 1).reshape([b * n, rows, nf]);
-                let (h_new, q) = actor.forward(h_in.clone(), o);
-                qs.push(q.reshape([b, 1, n, N_MACRO]));
+                let (h_new, q) = actor.step(h_in.clone(), o).expect("a per-agent actor");
+                qs.push(q.reshape([b, 1, n, na]));
                 hs.push(h_new.clone().reshape([b, 1, n, d]));
                 h_out = Some(h_new);
             }
-            (Tensor::cat(qs, 1), Tensor::cat(hs, 1)) // [b, steps, n, 4], [b, steps, n, d]
+            (Tensor::cat(qs, 1), Some(Tensor::cat(hs, 1)))
         };
         let (q_all, h_all) = unroll(&self.nets.actor);
         let (tq_all, th_all) = unroll(&self.target.actor);
         let tq_all = tq_all.detach();
-        let th_all = th_all.detach();
+        let th_all = th_all.map(|h| h.detach());
 
-        // Q of the taken (or held) macro-actions, zero for dead agents.
+        // Q of the taken (or held) actions, zero for dead agents.
         let q_taken = q_all
             .clone()
             .gather(3, actions.clone().unsqueeze_dim::<4>(3))
@@ -219,53 +340,82 @@ impl Learner {
             .squeeze_dim::<3>(3)
             * alive.clone();
 
-        // 2. Mixer unrolls.
-        let mix = |mixer: &TransformerMixer, q: Tensor<3>, h: Tensor<4>| {
-            let mut hyper = Tensor::<3>::zeros([b, HYPER_TOKENS, self.cfg.network.d], dev);
-            let mut totals = Vec::with_capacity(steps);
-            for k in 0..steps {
-                let (q_tot, next) = mixer.forward(
-                    q.clone().narrow(1, k, 1).reshape([b, n]),
-                    h.clone().narrow(1, k, 1).reshape([b, n, d]),
-                    hyper,
-                    state.clone().narrow(1, k, 1).reshape([b, srows, sf]),
-                );
-                totals.push(q_tot.reshape([b, 1]));
-                hyper = next;
-            }
-            Tensor::cat(totals, 1) // [b, steps]
-        };
-        let q_tot = mix(&self.nets.mixer, q_taken.clone(), h_all);
-        let tq_tot = mix(&self.target.mixer, tq_next.clone(), th_all).detach();
-
-        // Targets over the first T points.
+        // 2. Mixer unrolls: Q_tot [b, steps] of the online and target networks.
+        let mix =
+            |mixer: &Option<MixerNet>, q: Tensor<3>, h: Option<Tensor<4>>| -> Option<Tensor<2>> {
+                match (self.cfg.method.mixer, mixer) {
+                    (Mixer::Central, _) => Some(q.sum_dim(2).reshape([b, steps])),
+                    (_, Some(MixerNet::Qmix(m))) => {
+                        let q_tot = m.forward(
+                            q.reshape([b * steps, n]),
+                            state.clone().reshape([b * steps, srows, sf]),
+                        );
+                        Some(q_tot.reshape([b, steps]))
+                    }
+                    (_, Some(MixerNet::Transformer(m))) => {
+                        let h = h.expect("the Transformer mixer reads per-agent hidden states");
+                        let mut hyper =
+                            Tensor::<3>::zeros([b, HYPER_TOKENS, self.cfg.network.d], dev);
+                        let mut totals = Vec::with_capacity(steps);
+                        for k in 0..steps {
+                            let (q_tot, next) = m.forward(
+                                q.clone().narrow(1, k, 1).reshape([b, n]),
+                                h.clone().narrow(1, k, 1).reshape([b, n, d]),
+                                hyper,
+                                state.clone().narrow(1, k, 1).reshape([b, srows, sf]),
+                            );
+                            totals.push(q_tot.reshape([b, 1]));
+                            hyper = next;
+                        }
+                        Some(Tensor::cat(totals, 1))
+                    }
+                    (_, None) => None,
+                }
+            };
         let tr = &self.cfg.train;
-        let reward = floats(&batch.reward, [b, steps], dev).narrow(1, 0, t) * tr.reward_scale;
-        let tau = floats(&batch.tau, [b, steps], dev).narrow(1, 0, t);
-        let discount = if tr.gamma_tau {
-            (tau * tr.gamma.ln()).exp()
-        } else {
-            Tensor::ones([b, t], dev) * tr.gamma
-        };
-        let not_done = bools(&batch.terminal, [b, steps], dev)
-            .narrow(1, 0, t)
-            .bool_not()
-            .float();
-        let valid = bools(&batch.valid, [b, steps], dev).narrow(1, 0, t).float();
-        let cont = discount * not_done; // gamma^tau (1 - done), [b, t]
         let lambda = tr.td_lambda;
-        let y = lambda_targets(reward.clone(), cont.clone(), tq_tot, lambda).detach();
-        let td = (q_tot.narrow(1, 0, t) - y) * valid.clone();
-        let count = valid.clone().sum().clamp_min(1.0);
-        let td_loss = td.powi_scalar(2).sum() / count;
+        let valid = bools(&batch.valid, [b, steps], dev).narrow(1, 0, t).float();
+        let td_loss = match (
+            mix(&self.nets.mixer, q_taken.clone(), h_all),
+            mix(&self.target.mixer, tq_next.clone(), th_all),
+        ) {
+            (Some(q_tot), Some(tq_tot)) => {
+                // Targets over the first T points.
+                let reward =
+                    floats(&batch.reward, [b, steps], dev).narrow(1, 0, t) * tr.reward_scale;
+                let tau = floats(&batch.tau, [b, steps], dev).narrow(1, 0, t);
+                let discount = if tr.gamma_tau {
+                    (tau * tr.gamma.ln()).exp()
+                } else {
+                    Tensor::ones([b, t], dev) * tr.gamma
+                };
+                let not_done = bools(&batch.terminal, [b, steps], dev)
+                    .narrow(1, 0, t)
+                    .bool_not()
+                    .float();
+                let cont = discount * not_done; // gamma^tau (1 - done), [b, t]
+                let y = lambda_targets(reward, cont, tq_tot.detach(), lambda).detach();
+                let td = (q_tot.narrow(1, 0, t) - y) * valid.clone();
+                let count = valid.clone().sum().clamp_min(1.0);
+                Some(td.powi_scalar(2).sum() / count)
+            }
+            _ => None,
+        };
 
-        // 4. Per-agent loss for the agents that decided.
-        let dec_t = decided.narrow(1, 0, t).float() * valid.unsqueeze_dim::<3>(2);
-        let per_agent = |x: Tensor<2>| x.unsqueeze_dim::<3>(2).expand([b, t, n]);
-        let y_i = lambda_targets(per_agent(reward), per_agent(cont), tq_next, lambda).detach();
-        let td_i = (q_taken.narrow(1, 0, t) - y_i) * dec_t.clone();
-        let agent_loss = td_i.powi_scalar(2).sum() / dec_t.sum().clamp_min(1.0);
-        let loss = td_loss.clone() + agent_loss.clone() * tr.agent_loss_weight;
+        // 4. Per-agent loss: targets from each agent's own next point.
+        let at = agent_targets(batch, tr.gamma, tr.gamma_tau, lambda, tr.reward_scale);
+        let w = floats(&at.w, [b * n, t, steps], dev);
+        let q_next = tq_next.swap_dims(1, 2).reshape([b * n, steps, 1]);
+        let y_i = (w.matmul(q_next).reshape([b, n, t]).swap_dims(1, 2)
+            + floats(&at.c, [b, t, n], dev))
+        .detach();
+        let mask = floats(&at.mask, [b, t, n], dev);
+        let td_i = (q_taken.narrow(1, 0, t) - y_i) * mask.clone();
+        let agent_loss = td_i.powi_scalar(2).sum() / mask.sum().clamp_min(1.0);
+        let loss = match td_loss.clone() {
+            Some(td) => td + agent_loss.clone() * tr.agent_loss_weight,
+            None => agent_loss.clone(),
+        };
         let scalar = |x: &Tensor<1>| {
             x.clone()
                 .into_data()
@@ -275,19 +425,11 @@ impl Learner {
         };
         let stats = TrainStats {
             loss: scalar(&loss),
-            td_loss: scalar(&td_loss),
+            td_loss: td_loss.as_ref().map_or(0.0, scalar),
             agent_loss: scalar(&agent_loss),
             grad_norm: 0.0,
         };
         (loss, stats)
-    }
-
-    fn obs_features(&self) -> usize {
-        self.nets.actor.embed.weight.dims()[0]
-    }
-
-    fn state_features(&self) -> usize {
-        self.nets.mixer.state_embed.weight.dims()[0]
     }
 }
 
@@ -404,7 +546,8 @@ pub fn clip_global_norm<M: Module>(module: &M, grads: &mut GradientsParams, max_
 
 #[cfg(test)]
 mod tests {
-    use super::lambda_targets;
+    use super::{agent_targets, lambda_targets};
+    use crate::buffer::Batch;
     use burn::prelude::*;
 
     fn row(v: &[f32]) -> Tensor<2> {
@@ -443,5 +586,139 @@ mod tests {
         // A done point (c = 0) cuts the sum: what follows it never reaches earlier targets.
         let cut = values(lambda_targets(row(&r), row(&[0.5, 0.0, 0.5]), row(&q), 1.0));
         close(&cut, &[1.0 + 0.5 * 2.0, 2.0, 23.0]);
+    }
+
+    /// A batch of two sequences of 4 trained points (5 in all) for 2 agents, with only
+    /// the fields the per-agent targets read.
+    fn two_sequences() -> Batch {
+        let (b, t, n) = (2, 4, 2);
+        let steps = t + 1;
+        // Sequence 0: agent 0 decides at points 0 and 3 only (it holds its macro-action
+        // across the joint points 1 and 2); agent 1 decides at every point but 4 is its
+        // last. Sequence 1: agent 0 decides at 0 and is dead from point 2; agent 1
+        // decides at 0 and 1; the episode ends in span 2 (points 3-4 are padding).
+        let advanced = [
+            [1, 1],
+            [0, 1],
+            [0, 1],
+            [1, 1],
+            [0, 1], // sequence 0, points 0..=4
+            [1, 1],
+            [0, 1],
+            [0, 0],
+            [0, 0],
+            [0, 0], // sequence 1
+        ];
+        let alive = [
+            [1, 1],
+            [1, 1],
+            [1, 1],
+            [1, 1],
+            [1, 1],
+            [1, 1],
+            [1, 1],
+            [0, 1],
+            [0, 0],
+            [0, 0],
+        ];
+        let flat = |v: &[[u8; 2]]| v.iter().flatten().map(|x| *x == 1).collect::<Vec<_>>();
+        Batch {
+            b,
+            t,
+            n,
+            actions_n: 4,
+            obs_len: 0,
+            state_len: 0,
+            d: 0,
+            obs: vec![],
+            actions: vec![0; b * steps * n],
+            decided: flat(&advanced),
+            advanced: flat(&advanced),
+            alive: flat(&alive),
+            avail: vec![],
+            state: vec![],
+            h_in: vec![],
+            reward: vec![1.0, 2.0, 3.0, 4.0, 5.0, 1.0, 1.0, 1.0, 0.0, 0.0],
+            tau: vec![1.0, 2.0, 1.0, 3.0, 1.0, 2.0, 2.0, 2.0, 1.0, 1.0],
+            terminal: vec![
+                false, false, false, false, false, false, false, true, true, true,
+            ],
+            valid: vec![true, true, true, true, true, true, true, true, false, false],
+        }
+    }
+
+    /// C, the W row and the mask of agent i at point k of sequence s.
+    fn target(at: &super::AgentTargets, s: usize, k: usize, i: usize) -> (f32, Vec<f32>, f32) {
+        let (t, n, steps) = (4, 2, 5);
+        let ti = (s * t + k) * n + i;
+        let base = ((s * n + i) * t + k) * steps;
+        (at.c[ti], at.w[base..base + steps].to_vec(), at.mask[ti])
+    }
+
+    #[test]
+    fn agent_targets_bootstrap_from_the_agents_own_next_decision() {
+        let batch = two_sequences();
+        // gamma 0.5 with gamma^tau: continuations 0.5, 0.25, 0.5, 0.125 in sequence 0.
+        let at = agent_targets(&batch, 0.5, true, 0.0, 1.0);
+        // Agent 0 holds across points 1 and 2: its target at 0 sums the rewards of the
+        // three spans and bootstraps from its own next decision at point 3, discounted
+        // over all 4 steps: 1 + 0.5 x 2 + 0.125 x 3 + 0.0625 Q'(3).
+        let (c, w, m) = target(&at, 0, 0, 0);
+        assert_eq!(m, 1.0);
+        assert!((c - 2.375).abs() < 1e-6, "{c}");
+        close(&w, &[0.0, 0.0, 0.0, 0.0625, 0.0]);
+        // Points 1 and 2 are not agent 0's: no sample there.
+        assert_eq!(target(&at, 0, 1, 0).2, 0.0);
+        assert_eq!(target(&at, 0, 2, 0).2, 0.0);
+        // Its decision at 3 has no own next point inside the sequence: masked.
+        assert_eq!(target(&at, 0, 3, 0).2, 0.0);
+        // Agent 1 decides at every point: one-step targets.
+        for (k, (r, c_k)) in [(1.0, 0.5), (2.0, 0.25), (3.0, 0.5), (4.0, 0.125)]
+            .into_iter()
+            .enumerate()
+        {
+            let (c, w, m) = target(&at, 0, k, 1);
+            assert_eq!((c, m), (r, 1.0), "point {k}");
+            let mut expect = vec![0.0; 5];
+            expect[k + 1] = c_k;
+            close(&w, &expect);
+        }
+        // Sequence 1: agent 0 dies before deciding again: the rewards until then, no
+        // bootstrap (a dead agent is worth 0): 1 + 0.25 x 1.
+        let (c, w, m) = target(&at, 1, 0, 0);
+        assert_eq!(m, 1.0);
+        assert!((c - 1.25).abs() < 1e-6, "{c}");
+        close(&w, &[0.0; 5]);
+        // Agent 1's last decision: the episode ends in span 2, the sum is cut there.
+        let (c, w, m) = target(&at, 1, 1, 1);
+        assert_eq!(m, 1.0);
+        assert!((c - 1.25).abs() < 1e-6, "{c}");
+        close(&w, &[0.0; 5]);
+        // Padding past the end trains nothing.
+        assert_eq!(target(&at, 1, 3, 1).2, 0.0);
+    }
+
+    #[test]
+    fn agent_targets_with_lambda_mix_the_agents_own_returns() {
+        let batch = two_sequences();
+        let at = agent_targets(&batch, 0.5, true, 0.5, 1.0);
+        // Agent 1, point 3: its next point 4 has no target of its own, G_4 = Q'(4).
+        let (c3, w3, _) = target(&at, 0, 3, 1);
+        assert_eq!(c3, 4.0);
+        close(&w3, &[0.0, 0.0, 0.0, 0.0, 0.125]);
+        // Point 2: G_2 = 3 + 0.5 (0.5 Q'(3) + 0.5 G_3) = 4 + 0.25 Q'(3) + 0.03125 Q'(4).
+        let (c2, w2, _) = target(&at, 0, 2, 1);
+        assert!((c2 - 4.0).abs() < 1e-6, "{c2}");
+        close(&w2, &[0.0, 0.0, 0.0, 0.25, 0.03125]);
+        // Plain gamma (eq. 17): the continuation is 0.5 per point whatever the steps.
+        let plain = agent_targets(&batch, 0.5, false, 0.0, 1.0);
+        let (c, w, _) = target(&plain, 0, 0, 0);
+        assert!((c - (1.0 + 0.5 * 2.0 + 0.25 * 3.0)).abs() < 1e-6, "{c}");
+        close(&w, &[0.0, 0.0, 0.0, 0.125, 0.0]);
+        // The reward scale multiplies the rewards only.
+        let scaled = agent_targets(&batch, 0.5, true, 0.0, 0.1);
+        let (c, w, _) = target(&scaled, 0, 0, 0);
+        assert!((c - 0.2375).abs() < 1e-6, "{c}");
+        close(&w, &[0.0, 0.0, 0.0, 0.0625, 0.0]);
     }
 }

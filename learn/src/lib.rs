@@ -9,7 +9,10 @@
 //! - [`learner`]: double-Q QMIX targets with gamma^tau, the per-agent loss, Adam with
 //!   global-norm clipping, target updates.
 //! - [`policy`], [`episode`], [`trainer`]: batched epsilon-greedy acting and the loop.
-//! - [`checkpoint`], [`eval`]: resume exactly; the paper's Table II protocol.
+//! - [`checkpoint`], [`eval`]: resume exactly; the paper's Table II protocol for a
+//!   learned policy or a yardstick.
+//! - [`experiment`], [`report`]: the grid of methods x scales x seeds with the
+//!   yardsticks and the winnable bound, and its Table II, curves and figures.
 
 pub mod buffer;
 pub mod checkpoint;
@@ -18,9 +21,11 @@ pub mod episode;
 pub mod error;
 pub mod ess;
 pub mod eval;
+pub mod experiment;
 pub mod learner;
 pub mod nets;
 pub mod policy;
+pub mod report;
 pub mod trainer;
 
 pub use config::LearnConfig;

@@ -7,6 +7,7 @@
 //!         collecting its ESS decision points
 //!     push the episode into the replay buffer
 //!     `updates_per_episode` times: sample B sequences, one QMIX train step
+//!     every `eval_every` episodes: the greedy policy on fixed validation layouts
 //! ```
 //!
 //! A training instance keeps one layout for all its episodes (`fixed_layout`). Every
@@ -14,10 +15,12 @@
 
 use crate::buffer::ReplayBuffer;
 use crate::checkpoint;
-use crate::config::{LearnConfig, Timing};
-use crate::episode::{play, EpisodeResult};
+use crate::config::{Experience, LearnConfig};
+use crate::episode::{play, Acting, EpisodeResult};
 use crate::error::LearnError;
+use crate::eval::{evaluate, EvalReport, LayoutKind, Seeds};
 use crate::learner::Learner;
+use crate::nets::Dims;
 use crate::policy::Policy;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -25,7 +28,6 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 use swarm_sim::batch::episode_seed;
-use swarm_sim::config::Timing as GameTiming;
 use swarm_sim::perception::STATE_FEATURES;
 use swarm_sim::{Control, Env, EnvOptions, GameConfig, Layout, Map, Scenario};
 
@@ -61,10 +63,7 @@ impl RunSpec {
         let learn = LearnConfig::load(method, &learn_set)?;
         let mut game_set = game_set;
         // The method's decision timing is the game's macro-action timing.
-        let timing = match learn.method.timing {
-            Timing::Event => "event",
-            Timing::Sync => "sync",
-        };
+        let timing = learn.method.timing.game_name();
         game_set.insert(0, format!("macro_actions.timing={timing}"));
         let sc = swarm_sim::scenario_from(scenario, profile, None, &game_set)?;
         Ok(RunSpec {
@@ -89,14 +88,51 @@ impl RunSpec {
 
     /// The env this run's agents play in: blue by the agents, red by the opponent.
     pub fn env(&self, scenario: &Arc<Scenario>) -> Result<Env, LearnError> {
+        self.env_recording(scenario, false)
+    }
+
+    /// [`RunSpec::env`], keeping a recording of every episode when `record`.
+    pub fn env_recording(&self, scenario: &Arc<Scenario>, record: bool) -> Result<Env, LearnError> {
         let opts = EnvOptions {
             blue: Control::Agents,
             red: self.learn.train.opponent.control(),
-            record: false,
+            record,
         };
         Ok(Env::new(scenario.clone(), opts)?)
     }
+
+    /// The shapes of this run's networks.
+    pub fn dims(&self, scenario: &Arc<Scenario>) -> Result<Dims, LearnError> {
+        let env = Env::new(scenario.clone(), EnvOptions::default())?;
+        let actions = match self.learn.method.timing {
+            crate::config::Timing::Primitive => scenario.cfg.macro_actions.primitive_count(),
+            _ => swarm_sim::N_MACRO,
+        };
+        Ok(Dims {
+            n: scenario.n,
+            obs_rows: scenario.rows(),
+            obs_features: env.obs_features(),
+            state_rows: 2 * scenario.n,
+            state_features: STATE_FEATURES,
+            actions,
+        })
+    }
+
+    /// How this run acts while training with exploration `eps`.
+    pub fn acting(&self, eps: f32, collect: bool) -> Acting {
+        let experience = self.learn.method.experience;
+        Acting {
+            eps,
+            collect: collect.then_some(experience),
+            every_step: experience == Experience::PerStep,
+        }
+    }
 }
+
+/// The base seed of the validation layouts of the periodic evaluation during
+/// training: fixed for every run, and not a seed the protocol's evaluation uses
+/// (`swarm eval --seed 1000`, the harness's default).
+pub const VALIDATION_SEED: u64 = 0x7A11_DA7E;
 
 /// One training episode's metrics (a row of `metrics.csv`, a `--json` line).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -110,6 +146,9 @@ pub struct EpisodeMetrics {
     pub loss: Option<f32>,
     pub decisions: u64,
     pub seconds: f64,
+    /// The periodic greedy evaluation on the validation layouts, when one ran after
+    /// this episode (`train.eval_every`).
+    pub eval: Option<EvalReport>,
 }
 
 /// Counters and random state that a checkpoint must hold to resume exactly.
@@ -157,17 +196,16 @@ pub fn device(name: &str) -> Result<burn::prelude::Device, LearnError> {
 impl Trainer {
     pub fn new(spec: RunSpec, device: &burn::prelude::Device) -> Result<Self, LearnError> {
         let scenario = spec.scenario()?;
-        if scenario.cfg.macro_actions.timing == GameTiming::Sync
-            && spec.learn.method.timing == Timing::Event
-        {
+        let timing = spec.learn.method.timing.game_name();
+        if crate::config::component_name(&scenario.cfg.macro_actions.timing) != timing {
             return Err(LearnError::Config(swarm_sim::ConfigError::Invalid {
                 key: "macro_actions.timing".into(),
-                message: "the method's timing is `event`".into(),
+                message: format!("the method's timing is `{timing}`; set method.timing instead"),
             }));
         }
         let env = spec.env(&scenario)?;
-        let nf = env.obs_features();
-        let learner = Learner::new(spec.learn.clone(), nf, STATE_FEATURES, device, spec.seed);
+        let dims = spec.dims(&scenario)?;
+        let learner = Learner::new(spec.learn.clone(), dims, device, spec.seed);
         let layout = if spec.learn.train.fixed_layout {
             Some(swarm_sim::env::draw_layout(&scenario, spec.seed)?)
         } else {
@@ -222,18 +260,17 @@ impl Trainer {
         let e = self.progress.episode;
         let eps = self.epsilon_for(e);
         self.progress.epsilon = eps;
-        let policy = Policy::new(&self.learner.nets.actor, self.scenario.rows());
+        let policy = self.policy();
         let seed = episode_seed(self.spec.seed, 0, e);
-        let (result, episode) = play(
+        let (result, episodes) = play(
             &mut self.env,
             &policy,
             self.progress.layout.as_ref(),
             seed,
-            eps,
+            self.spec.acting(eps, true),
             &mut self.progress.rng,
-            true,
         )?;
-        if let Some(ep) = episode {
+        for ep in episodes.into_iter().flatten() {
             self.buffer.push(ep);
         }
         let t = &self.spec.learn.train;
@@ -251,7 +288,43 @@ impl Trainer {
         self.progress.env_steps += u64::from(result.steps);
         let seconds = started.elapsed().as_secs_f64();
         self.progress.seconds += seconds;
-        Ok(metrics(e, &result, eps, &losses, seconds))
+        // The periodic evaluation is not training: its time is not in `seconds`.
+        let every = self.spec.learn.train.eval_every;
+        let eval = if every > 0 && self.progress.episode.is_multiple_of(every) {
+            Some(self.validate()?)
+        } else {
+            None
+        };
+        let mut m = metrics(e, &result, eps, &losses, seconds);
+        m.eval = eval;
+        Ok(m)
+    }
+
+    /// The acting copy of the current actor.
+    pub fn policy(&self) -> Policy {
+        Policy::new(
+            &self.learner.nets.actor,
+            self.learner.dims,
+            self.spec.learn.network.d,
+        )
+    }
+
+    /// The greedy policy on the validation layouts (`train.eval_episodes` fresh layouts
+    /// from [`VALIDATION_SEED`]).
+    pub fn validate(&self) -> Result<EvalReport, LearnError> {
+        let episodes = self.spec.learn.train.eval_episodes;
+        evaluate(
+            &self.spec,
+            &self.policy(),
+            Seeds {
+                episodes,
+                batches: 1,
+                seed: VALIDATION_SEED,
+            },
+            LayoutKind::Fresh,
+            0.0,
+            None,
+        )
     }
 }
 
@@ -270,5 +343,6 @@ fn metrics(
         loss: (!losses.is_empty()).then(|| losses.iter().sum::<f32>() / losses.len() as f32),
         decisions: r.decisions,
         seconds,
+        eval: None,
     }
 }

@@ -3,7 +3,6 @@
 
 use burn::prelude::*;
 use swarm_learn::checkpoint;
-use swarm_learn::policy::Policy;
 use swarm_learn::{RunSpec, Trainer};
 
 mod common;
@@ -21,9 +20,15 @@ fn a_checkpoint_round_trip_gives_identical_outputs() {
     assert_eq!(actor_output(&t), actor_output(&back));
     assert_eq!(back.learner.updates, t.learner.updates);
     assert_eq!(back.buffer.len(), t.buffer.len());
-    let (_, nets) = checkpoint::load_nets(&dir, &Device::flex()).unwrap();
-    let p = Policy::new(&nets.actor, t.scenario.rows());
-    let _ = p;
+    let (_, p) = checkpoint::load_policy(&dir, &Device::flex()).unwrap();
+    let mut env = swarm_sim::Env::new(t.scenario.clone(), Default::default()).unwrap();
+    let obs = env.reset(99).unwrap();
+    let h = vec![0.25f32; t.scenario.n * p.hidden_size()];
+    let (h2, q) = p.act_all(&h, &obs.obs, &obs.state);
+    assert_eq!(
+        h2.into_iter().chain(q).collect::<Vec<_>>(),
+        actor_output(&t)
+    );
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -6,7 +6,6 @@
 use burn::prelude::*;
 use rand::SeedableRng;
 use swarm_learn::episode::play;
-use swarm_learn::policy::Policy;
 use swarm_learn::{RunSpec, Trainer};
 use swarm_sim::Outcome;
 
@@ -54,7 +53,7 @@ fn play_many(t: &Trainer, eps: f32, episodes: u64) -> (usize, f32) {
         },
     )
     .unwrap();
-    let policy = Policy::new(&t.learner.nets.actor, t.scenario.rows());
+    let policy = t.policy();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let (mut wins, mut ret) = (0, 0.0);
     for e in 0..episodes {
@@ -63,9 +62,8 @@ fn play_many(t: &Trainer, eps: f32, episodes: u64) -> (usize, f32) {
             &policy,
             t.progress.layout.as_ref(),
             1000 + e,
-            eps,
+            t.spec.acting(eps, false),
             &mut rng,
-            false,
         )
         .unwrap();
         wins += usize::from(r.outcome == Outcome::Win);

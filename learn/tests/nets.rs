@@ -28,7 +28,7 @@ fn unseen_rows_do_not_change_the_actor_output() {
     let device = Device::flex();
     device.seed(5);
     let c = cfg();
-    let actor = TransformerActor::new(&c.network, 8, &device);
+    let actor = TransformerActor::new(&c.network, 8, 4, &device);
     let (b, rows, nf) = (4, 8, 8);
     // Rows 0..4 seen (a flag set), rows 4..8 unseen: flags zero.
     let mut base = vec![0.0f32; b * rows * nf];
@@ -86,7 +86,17 @@ fn unseen_rows_do_not_change_the_actor_output() {
 fn the_parameter_count_is_the_same_at_v4_and_v12() {
     let device = Device::flex().autodiff();
     let c = cfg();
-    let count = |_n: usize| Nets::new(&c, 8, 5, &device).num_params();
+    let count = |n: usize| {
+        let dims = swarm_learn::nets::Dims {
+            n,
+            obs_rows: 2 * n,
+            obs_features: 8,
+            state_rows: 2 * n,
+            state_features: 5,
+            actions: 4,
+        };
+        Nets::new(&c, &dims, &device).num_params()
+    };
     // The shapes depend only on n_f, the state features and d, never on N.
     assert_eq!(count(4), count(12));
     let spec4 = swarm_learn::RunSpec::new("ours", "v4", "paper", 0, &[]).unwrap();

@@ -9,7 +9,6 @@ use super::{tokenwise, Encoder};
 use crate::config::NetworkConfig;
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use swarm_sim::N_MACRO;
 
 /// Observation features that flag a seen row (is_self, is_ally, is_enemy).
 pub const FLAG_FEATURES: std::ops::Range<usize> = 5..8;
@@ -19,21 +18,21 @@ pub struct TransformerActor {
     /// E: one observation row to one token.
     pub embed: Linear,
     pub encoder: Encoder,
-    /// W_u: hidden state to one Q per macro-action.
+    /// W_u: hidden state to one Q per action (macro-action or primitive command).
     pub q_head: Linear,
 }
 
 impl TransformerActor {
-    pub fn new(cfg: &NetworkConfig, n_features: usize, device: &Device) -> Self {
+    pub fn new(cfg: &NetworkConfig, n_features: usize, n_actions: usize, device: &Device) -> Self {
         TransformerActor {
             embed: LinearConfig::new(n_features, cfg.d).init(device),
             encoder: Encoder::new(cfg, device),
-            q_head: LinearConfig::new(cfg.d, N_MACRO).init(device),
+            q_head: LinearConfig::new(cfg.d, n_actions).init(device),
         }
     }
 
     /// One decision step for a batch of B agent-samples: `h` [B, d], `obs` [B, I, n_f].
-    /// Returns the new hidden state [B, d] and the Q-values [B, 4].
+    /// Returns the new hidden state [B, d] and the Q-values [B, actions].
     pub fn forward(&self, h: Tensor<2>, obs: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
         let [b, _rows, _] = obs.dims();
         // A row is seen when one of its flags is set; unseen rows are all zero.

@@ -1,8 +1,122 @@
-//! The networks of `ours`: the Transformer actor and the Transformer mixer, laid out so
-//! that all agents and samples of a step go through each layer as one batched matmul.
+//! The networks of every method, laid out so that all agents and samples of a step go
+//! through each layer as one batched matmul. A method's networks are an actor (the
+//! Transformer actor, the MLP-GRU actor, or the central network that acts for all
+//! agents) and an optional mixer (the Transformer mixer or QMIX's hypernetworks; none
+//! for independent learners and for the central network, whose Q_tot is a sum).
 
 pub mod actor;
+pub mod central;
 pub mod encoder;
 pub mod mixer;
+pub mod mlp_gru;
+pub mod qmix;
 
 pub use encoder::{tokenwise, Encoder};
+
+use crate::config::{Actor, LearnConfig, Mixer};
+use actor::TransformerActor;
+use burn::prelude::*;
+use central::CentralNet;
+use mixer::TransformerMixer;
+use mlp_gru::MlpGruActor;
+use qmix::QmixMixer;
+use serde::{Deserialize, Serialize};
+
+/// The shapes a run's networks are built for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Dims {
+    /// Blue agents N.
+    pub n: usize,
+    /// Observation rows I and features n_f per row.
+    pub obs_rows: usize,
+    pub obs_features: usize,
+    /// Global-state rows and features per row.
+    pub state_rows: usize,
+    pub state_features: usize,
+    /// Actions per agent: the 4 macro-actions, or the primitive commands.
+    pub actions: usize,
+}
+
+/// The per-agent network of a method (or the central one).
+#[derive(Module, Debug)]
+pub enum ActorNet {
+    Transformer(TransformerActor),
+    MlpGru(MlpGruActor),
+    Central(CentralNet),
+}
+
+impl ActorNet {
+    pub fn new(cfg: &LearnConfig, dims: &Dims, device: &Device) -> Self {
+        let net = &cfg.network;
+        match cfg.method.actor {
+            Actor::Transformer => ActorNet::Transformer(TransformerActor::new(
+                net,
+                dims.obs_features,
+                dims.actions,
+                device,
+            )),
+            Actor::MlpGru => ActorNet::MlpGru(MlpGruActor::new(
+                net.d,
+                dims.obs_rows,
+                dims.obs_features,
+                dims.actions,
+                device,
+            )),
+            Actor::None => ActorNet::Central(CentralNet::new(
+                net,
+                dims.n,
+                dims.state_features,
+                dims.actions,
+                device,
+            )),
+        }
+    }
+
+    /// One decision step of a per-agent actor for B agent-samples: `h` [B, d], `obs`
+    /// [B, I, n_f] to the new hidden state [B, d] and Q-values [B, actions]. None for
+    /// the central network, which reads the global state instead ([`ActorNet::central`]).
+    pub fn step(&self, h: Tensor<2>, obs: Tensor<3>) -> Option<(Tensor<2>, Tensor<2>)> {
+        match self {
+            ActorNet::Transformer(a) => Some(a.forward(h, obs)),
+            ActorNet::MlpGru(a) => Some(a.forward(h, obs)),
+            ActorNet::Central(_) => None,
+        }
+    }
+
+    /// The central network, if this is one.
+    pub fn central(&self) -> Option<&CentralNet> {
+        match self {
+            ActorNet::Central(c) => Some(c),
+            _ => None,
+        }
+    }
+}
+
+/// A learned mixer.
+#[derive(Module, Debug)]
+pub enum MixerNet {
+    Transformer(TransformerMixer),
+    Qmix(QmixMixer),
+}
+
+impl MixerNet {
+    /// The learned mixer of a method; None for `none` and `central`.
+    pub fn new(cfg: &LearnConfig, dims: &Dims, device: &Device) -> Option<Self> {
+        let net = &cfg.network;
+        match cfg.method.mixer {
+            Mixer::Transformer => Some(MixerNet::Transformer(TransformerMixer::new(
+                net,
+                dims.state_features,
+                device,
+            ))),
+            Mixer::Qmix => Some(MixerNet::Qmix(QmixMixer::new(
+                dims.n,
+                dims.state_rows * dims.state_features,
+                net.qmix_embed,
+                net.hypernet,
+                device,
+            ))),
+            Mixer::None | Mixer::Central => None,
+        }
+    }
+}

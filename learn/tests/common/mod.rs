@@ -6,7 +6,6 @@ use burn::prelude::*;
 use burn::tensor::Distribution;
 use swarm_learn::config::LearnConfig;
 use swarm_learn::nets::mixer::TransformerMixer;
-use swarm_learn::policy::Policy;
 use swarm_learn::Trainer;
 
 /// A tiny run (d 16, 2 heads, batches of 2 sequences of 3 decision points, 2 updates
@@ -30,11 +29,11 @@ pub fn tiny(extra: &[&str]) -> Vec<String> {
 
 /// The actor's new hidden states and Q values for every agent of a fixed layout.
 pub fn actor_output(t: &Trainer) -> Vec<f32> {
-    let policy = Policy::new(&t.learner.nets.actor, t.scenario.rows());
+    let policy = t.policy();
     let mut env = swarm_sim::Env::new(t.scenario.clone(), Default::default()).unwrap();
     let obs = env.reset(99).unwrap();
     let h = vec![0.25f32; t.scenario.n * policy.hidden_size()];
-    let (h2, q) = policy.forward(&h, &obs.obs);
+    let (h2, q) = policy.act_all(&h, &obs.obs, &obs.state);
     h2.into_iter().chain(q).collect()
 }
 
