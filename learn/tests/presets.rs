@@ -25,13 +25,22 @@ fn the_presets_are_learning_mds_rows() {
     use Mixer as M;
     use Timing as T;
     let expected = [
-        ("ours", row(T::Event, E::Ess, A::Transformer, M::Transformer)),
+        (
+            "ours",
+            row(T::Event, E::Ess, A::Transformer, M::Transformer),
+        ),
         ("smarl", row(T::Primitive, E::PerStep, A::MlpGru, M::Qmix)),
         ("fc_hmarl", row(T::Event, E::Ess, A::None, M::Central)),
         ("fd_hmarl", row(T::Event, E::PerAgent, A::MlpGru, M::None)),
         ("ctde_hmarl", row(T::Event, E::Ess, A::MlpGru, M::Qmix)),
-        ("no_edm", row(T::Sync, E::Ess, A::Transformer, M::Transformer)),
-        ("no_ess", row(T::Event, E::PerStep, A::Transformer, M::Transformer)),
+        (
+            "no_edm",
+            row(T::Sync, E::Ess, A::Transformer, M::Transformer),
+        ),
+        (
+            "no_ess",
+            row(T::Event, E::PerStep, A::Transformer, M::Transformer),
+        ),
         ("no_ta", row(T::Event, E::Ess, A::MlpGru, M::Transformer)),
         ("no_tc", row(T::Event, E::Ess, A::Transformer, M::Qmix)),
     ];
@@ -44,7 +53,11 @@ fn the_presets_are_learning_mds_rows() {
 #[test]
 fn every_preset_trains_two_episodes_at_v4_with_its_own_components() {
     for (name, components) in PRESETS {
-        let sets = tiny(&["train.episodes=2", "train.eval_every=1", "train.eval_episodes=2"]);
+        let sets = tiny(&[
+            "train.episodes=2",
+            "train.eval_every=1",
+            "train.eval_episodes=2",
+        ]);
         let spec = RunSpec::new(name, "v4", "paper", 3, &sets).unwrap();
         assert_eq!(spec.learn.method, *components, "{name}");
         assert_eq!(
@@ -92,7 +105,11 @@ fn every_preset_trains_two_episodes_at_v4_with_its_own_components() {
             assert_eq!(ep.points.len() as u32, steps, "{name}: a point every step");
         }
         let actions = ep.points[0].avail.len() / n;
-        let want = if components.timing == Timing::Primitive { 15 } else { 4 };
+        let want = if components.timing == Timing::Primitive {
+            15
+        } else {
+            4
+        };
         assert_eq!(actions, want, "{name}: actions per agent");
     }
 }

@@ -21,20 +21,35 @@ fn primitive_commands_respect_the_command_bounds() {
         let mut seen = std::collections::HashSet::new();
         for k in 0..count {
             let c = primitive_command(&cfg, k).unwrap();
-            assert!(c.v_bar >= 0.0 && c.v_bar <= cfg.robot.v_max, "{profile} {k}: {c:?}");
-            assert!(c.omega_bar.abs() <= cfg.robot.omega_max, "{profile} {k}: {c:?}");
+            assert!(
+                c.v_bar >= 0.0 && c.v_bar <= cfg.robot.v_max,
+                "{profile} {k}: {c:?}"
+            );
+            assert!(
+                c.omega_bar.abs() <= cfg.robot.omega_max,
+                "{profile} {k}: {c:?}"
+            );
             seen.insert((c.v_bar.to_bits(), c.omega_bar.to_bits()));
         }
         assert_eq!(seen.len(), count, "distinct commands");
         assert!(primitive_command(&cfg, count).is_none());
         // The extremes are the bounds themselves.
         let last = primitive_command(&cfg, count - 1).unwrap();
-        assert_eq!((last.v_bar, last.omega_bar), (cfg.robot.v_max, cfg.robot.omega_max));
+        assert_eq!(
+            (last.v_bar, last.omega_bar),
+            (cfg.robot.v_max, cfg.robot.omega_max)
+        );
     }
     // Levels outside [0, 1] (speeds) or [-1, 1] (turns) are refused by key.
-    for bad in ["macro_actions.primitive_speeds=[0.0, 1.5]", "macro_actions.primitive_turns=[-2.0]"] {
+    for bad in [
+        "macro_actions.primitive_speeds=[0.0, 1.5]",
+        "macro_actions.primitive_turns=[-2.0]",
+    ] {
         let err = swarm_sim::GameConfig::load("paper", &[bad.to_string()]).unwrap_err();
-        assert!(err.to_string().contains("macro_actions.primitive_"), "{bad}: {err}");
+        assert!(
+            err.to_string().contains("macro_actions.primitive_"),
+            "{bad}: {err}"
+        );
     }
 }
 
@@ -64,9 +79,18 @@ fn every_live_agent_chooses_a_command_every_step() {
     let moved = env.world().robots[0].p - p0;
     assert!(moved.dot(&fwd) > 0.1, "agent 0 drove forward: {moved:?}");
     // Wrong inputs are refused.
-    assert!(env.step_primitive(&[Some(0); 3]).is_err(), "one command per agent");
-    assert!(env.step_primitive(&[Some(99); 4]).is_err(), "command index in range");
-    assert!(env.step_primitive(&[None; 4]).is_err(), "live agents must choose");
+    assert!(
+        env.step_primitive(&[Some(0); 3]).is_err(),
+        "one command per agent"
+    );
+    assert!(
+        env.step_primitive(&[Some(99); 4]).is_err(),
+        "command index in range"
+    );
+    assert!(
+        env.step_primitive(&[None; 4]).is_err(),
+        "live agents must choose"
+    );
     // And an event-timed game refuses primitive commands.
     let sc = scenario_from("v4", "paper", None, &[]).unwrap();
     let mut env = Env::new(sc, EnvOptions::default()).unwrap();
