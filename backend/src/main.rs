@@ -38,6 +38,69 @@ enum Command {
     Bound(bound::BoundArgs),
 }
 
+/// Folds clap's error text into one line: its first line names the problem; when it
+/// ends with a colon, the indented lines after it name the flags (missing arguments);
+/// `[possible values: ...]` and `tip: ...` lines are kept. The usage and the pointer
+/// to --help are left out.
+fn one_line(text: &str) -> String {
+    let mut lines = text
+        .lines()
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .map(str::trim)
+        .filter(|l| !l.is_empty());
+    let mut out = lines
+        .next()
+        .unwrap_or("error: invalid arguments")
+        .to_string();
+    let lists = out.ends_with(':');
+    let mut names = Vec::new();
+    let mut extra = String::new();
+    for line in lines {
+        if line.starts_with('[') {
+            extra.push_str(&format!(" {line}"));
+        } else if lists && !line.starts_with("tip:") {
+            names.push(line);
+        } else {
+            extra.push_str(&format!("; {line}"));
+        }
+    }
+    if !names.is_empty() {
+        out = format!("{out} {}", names.join(", "));
+    }
+    out.push_str(&extra);
+    out
+}
+
+/// clap reads a negative number after a flag (`--seed -3`) as an unknown flag and has
+/// no tip for it; no flag of `swarm` takes a negative value, so say so.
+fn negative_value_tip(e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if e.kind() != ErrorKind::UnknownArgument {
+        return None;
+    }
+    let Some(ContextValue::String(arg)) = e.get(ContextKind::InvalidArg) else {
+        return None;
+    };
+    if !arg.starts_with('-') || arg.parse::<f64>().is_err() {
+        return None;
+    }
+    let args: Vec<String> = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    let flag = args
+        .iter()
+        .position(|a| a == arg)
+        .and_then(|i| i.checked_sub(1))
+        .map(|i| &args[i])
+        .filter(|a| a.starts_with("--"));
+    Some(match flag {
+        Some(flag) => {
+            format!("'{arg}' was read as a flag, not as the value of '{flag}' (negative values are not accepted)")
+        }
+        None => format!("'{arg}' was read as a flag (negative values are not accepted)"),
+    })
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -56,25 +119,11 @@ fn main() -> ExitCode {
                     ExitCode::SUCCESS
                 };
             }
-            // One line: clap's first line names the problem; when it ends with a colon,
-            // the indented lines after it name the flags (missing arguments), so they are
-            // folded in.
-            let text = e.render().to_string();
-            let mut lines = text.lines();
-            let mut first = lines
-                .next()
-                .unwrap_or("error: invalid arguments")
-                .trim_end()
-                .to_string();
-            if first.ends_with(':') {
-                let names: Vec<&str> = lines
-                    .take_while(|l| l.starts_with(' '))
-                    .map(str::trim)
-                    .filter(|l| !l.is_empty())
-                    .collect();
-                first = format!("{first} {}", names.join(", "));
+            let mut line = one_line(&e.render().to_string());
+            if let Some(tip) = negative_value_tip(&e) {
+                line.push_str(&format!("; tip: {tip}"));
             }
-            eprintln!("{first} (see --help)");
+            eprintln!("{line} (see --help)");
             return ExitCode::from(2);
         }
     };
