@@ -1,4 +1,5 @@
-//! Errors of the command line, with their exit codes: 2 for bad input, 1 otherwise.
+//! Errors of the command line, with their exit codes: 2 for bad input, 128 + the
+//! signal for a run stopped by one, 1 otherwise.
 
 use swarm_sim::SimError;
 use thiserror::Error;
@@ -13,6 +14,10 @@ pub enum CliError {
     /// A failure while running (for example writing output).
     #[error("{0}")]
     Runtime(String),
+    /// Stopped by a signal after saving what is needed to go on; `code` is 128 plus
+    /// the signal number (130 for SIGINT, 143 for SIGTERM).
+    #[error("{message}")]
+    Stopped { message: String, code: u8 },
 }
 
 impl CliError {
@@ -22,6 +27,7 @@ impl CliError {
             CliError::Sim(SimError::Decision(_)) => 1,
             CliError::Sim(_) => 2,
             CliError::Runtime(_) => 1,
+            CliError::Stopped { code, .. } => *code,
         }
     }
 }

@@ -7,9 +7,14 @@ use clap::{Args, ValueEnum};
 use serde_json::json;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use swarm_learn::checkpoint::load_spec;
+use swarm_learn::config::LearnConfig;
 use swarm_learn::eval::{evaluate, LayoutKind};
-use swarm_learn::trainer::device;
+use swarm_learn::trainer::{device, EpisodeMetrics};
 use swarm_learn::{LearnError, RunSpec, Trainer};
+use swarm_sim::layers::Layers;
+use swarm_sim::ConfigError;
 
 impl From<LearnError> for CliError {
     fn from(e: LearnError) -> Self {
@@ -19,6 +24,30 @@ impl From<LearnError> for CliError {
             CliError::Runtime(e.to_string())
         }
     }
+}
+
+/// The `--set` keys that `--resume` may change: they steer how the run goes on (its
+/// length, step size, clipping, update count and size, checkpoint interval, target
+/// speed, loss weights), not what the checkpoint's networks, optimiser state and
+/// replay buffer were built with. Every other key is refused on resume by name.
+pub const RESUME_KEYS: &[&str] = &[
+    "train.episodes",
+    "train.lr",
+    "train.grad_clip",
+    "train.updates_per_episode",
+    "train.batch",
+    "train.checkpoint_every",
+    "train.target_tau",
+    "train.agent_loss_weight",
+    "train.eval_every",
+];
+
+fn set_help() -> String {
+    format!(
+        "Override `key=value` of the game (`combat.rho_a=5`) or learning config (`train.lr=1e-3`). \
+         With --resume only these may change: {}",
+        RESUME_KEYS.join(", ")
+    )
 }
 
 #[derive(Args, Debug)]
@@ -32,15 +61,21 @@ pub struct TrainArgs {
     /// Game profile: `paper`, `seed`, or a path to a profile TOML file.
     #[arg(long, default_value = "paper")]
     pub profile: String,
-    /// Training episodes (overrides `train.episodes`).
+    /// Training episodes (overrides `train.episodes`; on resume, the new total).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub episodes: Option<u64>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Run folder: resolved config, metrics.csv, checkpoint/.
+    /// Run folder: resolved config, metrics.csv, checkpoint/. It must be empty or new,
+    /// unless --force.
     #[arg(long, value_name = "DIR", required_unless_present = "resume")]
     pub out: Option<PathBuf>,
-    /// Continue the run in DIR from its checkpoint.
+    /// Replace the run in a non-empty --out folder (its config.toml, metrics.csv and
+    /// checkpoint/ are removed first).
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
+    /// Continue the run in DIR (a run folder or its checkpoint/ folder) from its
+    /// checkpoint; metrics.csv is cut back to the checkpoint's episodes.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "method", "scenario", "profile", "seed"])]
     pub resume: Option<PathBuf>,
     /// One JSON line per episode, then a summary line.
@@ -53,32 +88,276 @@ pub struct TrainArgs {
     /// cpu, or wgpu when built with `--features wgpu`.
     #[arg(long, default_value = "cpu")]
     pub device: String,
-    /// Override `key=value` of the game (`combat.rho_a=5`) or learning config (`train.lr=1e-3`).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
+    #[arg(long = "set", value_name = "KEY=VALUE", help = set_help())]
     pub set: Vec<String>,
 }
 
-fn csv_header() -> &'static str {
-    "episode,return,outcome,epsilon,loss,decisions,seconds\n"
+const CSV_HEADER: &str = "episode,return,outcome,epsilon,loss,decisions,seconds";
+/// The periodic evaluations (`train.eval_every`): `episode` is the number of episodes
+/// trained when it ran (as in the experiment's evals.csv).
+const EVALS_HEADER: &str = "episode,win_rate,return_mean,draw_rate,loss_rate";
+
+/// The files of a run folder that `--force` removes.
+const RUN_FILES: &[&str] = &[
+    "config.toml",
+    "config.partial",
+    "metrics.csv",
+    "metrics.partial",
+    "evals.csv",
+    "evals.partial",
+    "checkpoint",
+    "checkpoint.partial",
+];
+
+/// Marks the lines of config.toml that record what a resume changed.
+const CHANGED_MARK: &str = "# changed on resume";
+
+fn eval_row(m: &EpisodeMetrics) -> Option<String> {
+    let e = m.eval.as_ref()?;
+    Some(format!(
+        "{},{},{},{},{}\n",
+        m.episode + 1,
+        e.win_rate_mean,
+        e.return_mean,
+        e.draw_rate,
+        e.loss_rate
+    ))
 }
 
-fn write_run_files(dir: &Path, spec: &RunSpec) -> Result<(), CliError> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| CliError::Input(format!("--out {}: {e}", dir.display())))?;
-    let config = format!(
-        "# Resolved configuration of this run.\nmethod = {:?}\nscenario = {:?}\nseed = {}\n\n[learn]\n{}\n[game]\n{}",
+fn csv_row(m: &EpisodeMetrics) -> String {
+    let loss = m.loss.map_or(String::new(), |l| l.to_string());
+    format!(
+        "{},{},{},{},{},{},{:.3}\n",
+        m.episode, m.ret, m.outcome, m.epsilon, loss, m.decisions, m.seconds
+    )
+}
+
+/// The episode of a complete row of a CSV with `header`, or None for anything else
+/// (a header, a half-written row).
+fn csv_episode(line: &str, header: &str) -> Option<u64> {
+    let fields: Vec<&str> = line.split(',').collect();
+    if fields.len() != header.split(',').count() {
+        return None;
+    }
+    // A row is complete when its last field (a number in both files) parses.
+    fields.last()?.parse::<f64>().ok()?;
+    fields[0].parse().ok()
+}
+
+/// Writes `text` to `path` through a temporary file and a rename, so a crash leaves
+/// either the old file or the new one.
+fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, text)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| CliError::Runtime(format!("{}: {e}", path.display())))
+}
+
+/// Cuts a run's CSV back to the rows whose episode passes `keep`: the header and, for
+/// each such episode, its last complete row, in episode order. Rows after the
+/// checkpoint (played again on resume) and any unparsable line (a row cut by a crash)
+/// are dropped. Returns how many lines were dropped.
+fn cut_csv(path: &Path, header: &str, keep: impl Fn(u64) -> bool) -> Result<usize, CliError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(CliError::Runtime(format!("{}: {e}", path.display()))),
+    };
+    let mut rows = std::collections::BTreeMap::new();
+    let mut dropped = 0;
+    // Only lines that end with a newline were written whole.
+    let complete = text.split_inclusive('\n').filter(|l| l.ends_with('\n'));
+    let partial = usize::from(!text.is_empty() && !text.ends_with('\n'));
+    for line in complete {
+        let line = line.trim_end_matches(['\n', '\r']);
+        if line == header {
+            continue;
+        }
+        match csv_episode(line, header) {
+            Some(e) if keep(e) => {
+                if rows.insert(e, line).is_some() {
+                    dropped += 1;
+                }
+            }
+            _ => dropped += 1,
+        }
+    }
+    let mut out = format!("{header}\n");
+    for line in rows.values() {
+        out.push_str(line);
+        out.push('\n');
+    }
+    write_atomic(path, &out)?;
+    Ok(dropped + partial)
+}
+
+fn config_text(spec: &RunSpec, history: &[String]) -> String {
+    let mut text = String::from("# Resolved configuration of this run.\n");
+    for line in history {
+        text.push_str(line);
+        text.push('\n');
+    }
+    text.push_str(&format!(
+        "method = {:?}\nscenario = {:?}\nseed = {}\n\n[learn]\n{}\n[game]\n{}",
         spec.method,
         spec.scenario,
         spec.seed,
         spec.learn.to_toml(),
         spec.game.to_toml()
-    );
-    let write = |name: &str, text: &str| {
-        let p = dir.join(name);
-        std::fs::write(&p, text).map_err(|e| CliError::Runtime(format!("{}: {e}", p.display())))
+    ));
+    text
+}
+
+/// Refuses a non-empty --out folder without --force (one line naming the folder and
+/// the two ways on).
+fn check_out(dir: &Path, force: bool) -> Result<(), CliError> {
+    let d = dir.display();
+    match std::fs::read_dir(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(_) if dir.exists() && !dir.is_dir() => Err(CliError::Input(format!(
+            "--out {d}: exists and is not a folder"
+        ))),
+        Err(e) => Err(CliError::Input(format!("--out {d}: {e}"))),
+        Ok(mut entries) => {
+            if force || entries.next().is_none() {
+                Ok(())
+            } else {
+                Err(CliError::Input(format!(
+                    "--out {d}: the folder is not empty (an earlier run?); use --resume {d} to continue it, or --force to replace it"
+                )))
+            }
+        }
+    }
+}
+
+fn write_run_files(dir: &Path, spec: &RunSpec, force: bool) -> Result<(), CliError> {
+    if force {
+        for name in RUN_FILES {
+            let p = dir.join(name);
+            let removed = if p.is_dir() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+            match removed {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(CliError::Runtime(format!("{}: {e}", p.display())))
+                }
+                _ => {}
+            }
+        }
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::Input(format!("--out {}: {e}", dir.display())))?;
+    write_atomic(&dir.join("config.toml"), &config_text(spec, &[]))?;
+    write_atomic(&dir.join("metrics.csv"), &format!("{CSV_HEADER}\n"))?;
+    write_atomic(&dir.join("evals.csv"), &format!("{EVALS_HEADER}\n"))
+}
+
+/// The checkpoint folder that `path` names: a run folder (its `checkpoint/`) or a
+/// checkpoint folder itself. `train --resume` and `eval --checkpoint` both take it.
+pub fn checkpoint_dir(path: &Path, flag: &str) -> Result<PathBuf, CliError> {
+    if !path.exists() {
+        return Err(CliError::Input(format!(
+            "{flag}: `{}` does not exist",
+            path.display()
+        )));
+    }
+    let inner = path.join("checkpoint");
+    if !path.join("spec.json").exists() && inner.is_dir() {
+        Ok(inner)
+    } else {
+        // A checkpoint folder, or a folder that the checkpoint loader refuses by name.
+        Ok(path.to_path_buf())
+    }
+}
+
+/// The learning config a resume continues with: the checkpoint's, with the `--set`s
+/// of [`RESUME_KEYS`] and `--episodes` applied and validated. Every other key is
+/// refused by name. Also returns the changes as `key old -> new`.
+fn resume_config(
+    spec: &RunSpec,
+    sets: &[String],
+    episodes: Option<u64>,
+) -> Result<(LearnConfig, Vec<String>), CliError> {
+    let cfg = |e: ConfigError| CliError::Sim(e.into());
+    let base =
+        Layers::from_str(&spec.learn.to_toml(), "the checkpoint's learning config").map_err(cfg)?;
+    let game =
+        Layers::from_str(&spec.game.to_toml(), "the checkpoint's game config").map_err(cfg)?;
+    let mut layers = base.clone();
+    let allowed = RESUME_KEYS.join(", ");
+    for a in sets {
+        let (key, _) = a
+            .split_once('=')
+            .ok_or_else(|| cfg(ConfigError::BadAssignment(a.clone())))?;
+        let key = key.trim();
+        let section = key.split('.').next().unwrap_or(key);
+        let reason = if layers.table().contains_key(section) {
+            // Unknown keys are named as such first.
+            layers.set(a).map_err(cfg)?;
+            if RESUME_KEYS.contains(&key) {
+                continue;
+            }
+            "the networks and buffer were built with it"
+        } else {
+            game.clone().set(a).map_err(cfg)?;
+            "the game of a run is fixed by its checkpoint"
+        };
+        return Err(CliError::Input(format!(
+            "`--set {a}`: cannot change on resume ({reason}); keys that may change: {allowed}"
+        )));
+    }
+    if let Some(e) = episodes {
+        layers.set(&format!("train.episodes={e}")).map_err(cfg)?;
+    }
+    let learn: LearnConfig = layers.build().map_err(cfg)?;
+    let value = |l: &Layers, key: &str| -> Option<String> {
+        let mut parts = key.split('.');
+        let mut v = l.table().get(parts.next()?)?;
+        for part in parts {
+            v = v.get(part)?;
+        }
+        Some(v.to_string())
     };
-    write("config.toml", &config)?;
-    write("metrics.csv", csv_header())
+    let changes = RESUME_KEYS
+        .iter()
+        .filter_map(|key| {
+            let (old, new) = (value(&base, key)?, value(&layers, key)?);
+            (old != new).then(|| format!("{key} {old} -> {new}"))
+        })
+        .collect();
+    Ok((learn, changes))
+}
+
+/// The signal that asked `swarm train` to stop (0: none yet).
+static STOP: AtomicUsize = AtomicUsize::new(0);
+/// Set by the first SIGINT/SIGTERM; a second one then ends the process at once.
+static STOPPING: AtomicBool = AtomicBool::new(false);
+
+/// SIGINT and SIGTERM set [`STOP`] instead of killing the process, so the loop can
+/// finish its episode and write a checkpoint; a second signal exits at once.
+fn catch_stop_signals() -> Result<(), CliError> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    use signal_hook::flag;
+    let fail = |e: std::io::Error| CliError::Runtime(format!("cannot catch SIGINT/SIGTERM: {e}"));
+    for sig in [SIGINT, SIGTERM] {
+        // The shutdown goes first: it sees STOPPING only from the second signal on.
+        flag::register_conditional_shutdown(sig, 128 + sig, &STOPPING).map_err(fail)?;
+        flag::register(sig, &STOPPING).map_err(fail)?;
+        flag::register_usize(sig, &STOP, sig as usize).map_err(fail)?;
+    }
+    Ok(())
+}
+
+fn stop_signal() -> Option<(&'static str, u8)> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    match STOP.load(Ordering::SeqCst) {
+        0 => None,
+        s if s == SIGINT as usize => Some(("SIGINT", 130)),
+        s if s == SIGTERM as usize => Some(("SIGTERM", 143)),
+        s => Some(("a signal", (128 + s).min(255) as u8)),
+    }
 }
 
 pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
@@ -88,80 +367,168 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
         )));
     }
     let dev = device(&args.device)?;
-    let (mut trainer, dir) = match &args.resume {
-        Some(dir) => {
-            let mut t = Trainer::resume(&dir.join("checkpoint"), &dev)?;
-            if let Some(e) = args.episodes {
-                t.spec.learn.train.episodes = e;
+    // The run folder, its checkpoint folder, and where a resume started.
+    let (mut trainer, dir, ckpt, resumed_at) = match &args.resume {
+        Some(path) => {
+            let ckpt = checkpoint_dir(path, "--resume")?;
+            let dir = ckpt
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."))
+                .to_path_buf();
+            let spec = load_spec(&ckpt)?;
+            let (learn, changes) = resume_config(&spec, &args.set, args.episodes)?;
+            let mut t = Trainer::resume(&ckpt, &dev)?;
+            let at = t.progress.episode;
+            if learn.train.episodes < at {
+                let given = args.episodes.map_or_else(
+                    || format!("--set train.episodes={}", learn.train.episodes),
+                    |e| format!("--episodes {e}"),
+                );
+                return Err(CliError::Input(format!(
+                    "`{given}`: the checkpoint has done {at} episodes already; give at least {at}"
+                )));
             }
-            (t, dir.clone())
+            t.spec.learn = learn.clone();
+            t.learner.cfg = learn;
+            // Each episode once: the rows of the episodes the checkpoint holds, and the
+            // evaluations that ran by then.
+            let dropped = cut_csv(&dir.join("metrics.csv"), CSV_HEADER, |e| e < at)?
+                + cut_csv(&dir.join("evals.csv"), EVALS_HEADER, |e| e <= at)?;
+            // config.toml keeps what every resume changed, above the values now in force.
+            let config = dir.join("config.toml");
+            let mut history: Vec<String> = std::fs::read_to_string(&config)
+                .unwrap_or_default()
+                .lines()
+                .filter(|l| l.starts_with(CHANGED_MARK))
+                .map(str::to_string)
+                .collect();
+            history.extend(
+                changes
+                    .iter()
+                    .map(|c| format!("{CHANGED_MARK} at episode {at}: {c}")),
+            );
+            write_atomic(&config, &config_text(&t.spec, &history))?;
+            let mut note = format!(
+                "resuming {} at episode {at} of {}",
+                dir.display(),
+                t.spec.learn.train.episodes
+            );
+            if !changes.is_empty() {
+                note.push_str(&format!("; changed: {}", changes.join(", ")));
+            }
+            if dropped > 0 {
+                let lines = if dropped == 1 { "line" } else { "lines" };
+                note.push_str(&format!(
+                    "; metrics.csv, evals.csv: dropped {dropped} {lines} after the checkpoint or cut short"
+                ));
+            }
+            eprintln!("{note}");
+            (t, dir, ckpt, Some(at))
         }
         None => {
             let dir = args
                 .out
                 .clone()
                 .expect("clap requires --out without --resume");
+            check_out(&dir, args.force)?;
             let mut set = args.set.clone();
             if let Some(e) = args.episodes {
                 set.push(format!("train.episodes={e}"));
             }
             let spec = RunSpec::new(&args.method, &args.scenario, &args.profile, args.seed, &set)?;
             let trainer = Trainer::new(spec, &dev)?;
-            write_run_files(&dir, &trainer.spec)?;
-            (trainer, dir)
+            write_run_files(&dir, &trainer.spec, args.force)?;
+            let ckpt = dir.join("checkpoint");
+            (trainer, dir, ckpt, None)
         }
     };
+    let start = trainer.progress.episode;
     let total = trainer.spec.learn.train.episodes;
     let every = trainer.spec.learn.train.checkpoint_every;
-    let ckpt = dir.join("checkpoint");
-    let csv_path = dir.join("metrics.csv");
-    let mut csv = std::fs::OpenOptions::new()
-        .append(true)
-        .create(true)
-        .open(&csv_path)
-        .map_err(|e| CliError::Runtime(format!("{}: {e}", csv_path.display())))?;
+    // Unbuffered files, one write per row: a crash cuts at most the last row, which the
+    // cut on resume drops.
+    let append = |name: &str| {
+        let path = dir.join(name);
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .create(true)
+            .open(&path);
+        let err = move |e: std::io::Error| CliError::Runtime(format!("{}: {e}", path.display()));
+        file.map(|f| (f, err.clone())).map_err(err)
+    };
+    let (mut csv, csv_err) = append("metrics.csv")?;
+    let (mut evals, evals_err) = append("evals.csv")?;
+    catch_stop_signals()?;
     let bar = progress(total, args.json, "episodes");
-    bar.set_position(trainer.progress.episode);
+    bar.set_position(start);
     let started = std::time::Instant::now();
-    while !trainer.is_finished() {
+    let stopped = loop {
+        if let Some(signal) = stop_signal() {
+            break Some(signal);
+        }
+        if trainer.is_finished() {
+            break None;
+        }
         let m = trainer.train_episode()?;
-        let loss = m.loss.map_or(String::new(), |l| l.to_string());
-        writeln!(
-            csv,
-            "{},{},{},{},{},{},{:.3}",
-            m.episode, m.ret, m.outcome, m.epsilon, loss, m.decisions, m.seconds
-        )
-        .map_err(|e| CliError::Runtime(format!("{}: {e}", csv_path.display())))?;
+        csv.write_all(csv_row(&m).as_bytes()).map_err(&csv_err)?;
+        if let Some(row) = eval_row(&m) {
+            evals.write_all(row.as_bytes()).map_err(&evals_err)?;
+        }
         if args.json {
+            let eval = m.eval.as_ref().map(|e| {
+                json!({"win_rate": e.win_rate_mean, "return_mean": e.return_mean,
+                       "draw_rate": e.draw_rate, "loss_rate": e.loss_rate})
+            });
             println!(
                 "{}",
                 json!({"episode": m.episode, "return": m.ret, "outcome": m.outcome, "epsilon": m.epsilon,
-                       "loss": m.loss, "decisions": m.decisions, "seconds": m.seconds})
+                       "loss": m.loss, "decisions": m.decisions, "seconds": m.seconds, "eval": eval})
             );
         }
         bar.inc(1);
         if trainer.progress.episode.is_multiple_of(every) {
             trainer.save(&ckpt)?;
         }
-    }
+    };
     trainer.save(&ckpt)?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
+    let episodes = trainer.progress.episode;
+    let trained = episodes - start;
     if args.json {
         println!(
             "{}",
-            json!({"summary": {"episodes": trainer.progress.episode, "seconds": seconds, "checkpoint": ckpt.display().to_string()}})
+            json!({"summary": {"episodes": episodes, "resumed_at": resumed_at, "trained": trained,
+                               "seconds": seconds, "checkpoint": ckpt.display().to_string(),
+                               "stopped": stopped.map(|(name, _)| name)}})
         );
     } else {
-        println!(
-            "trained {} on {} for {} episodes in {seconds:.1} s; checkpoint {}",
-            trainer.spec.method,
-            trainer.spec.scenario,
-            trainer.progress.episode,
-            ckpt.display()
-        );
+        let (method, scenario) = (&trainer.spec.method, &trainer.spec.scenario);
+        // A stopped run says how far it got.
+        let of = stopped.map_or(String::new(), |_| format!(" of {total}"));
+        match resumed_at {
+            Some(at) => println!(
+                "{method} on {scenario}: resumed at {at}, trained {trained}, now {episodes}{of} episodes in {seconds:.1} s; checkpoint {}",
+                ckpt.display()
+            ),
+            None => println!(
+                "trained {method} on {scenario} for {episodes}{of} episodes in {seconds:.1} s; checkpoint {}",
+                ckpt.display()
+            ),
+        }
     }
-    Ok(())
+    match stopped {
+        Some((name, code)) => Err(CliError::Stopped {
+            message: format!(
+                "stopped by {name} after {episodes} of {total} episodes; checkpoint {}; continue with `swarm train --resume {}`",
+                ckpt.display(),
+                dir.display()
+            ),
+            code,
+        }),
+        None => Ok(()),
+    }
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -203,11 +570,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), CliError> {
         )));
     }
     let dev = device(&args.device)?;
-    let dir = if args.checkpoint.join("spec.json").exists() {
-        args.checkpoint.clone()
-    } else {
-        args.checkpoint.join("checkpoint")
-    };
+    let dir = checkpoint_dir(&args.checkpoint, "--checkpoint")?;
     let (spec, nets) = swarm_learn::checkpoint::load_nets(&dir, &dev)?;
     let layout = match args.layout {
         LayoutArg::Fresh => LayoutKind::Fresh,

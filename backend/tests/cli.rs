@@ -357,13 +357,353 @@ fn bad_training_input_exits_with_2_and_one_line() {
     assert_input_error(&["train", "--out", t, "--threads", "4"], "--threads 4");
     assert_input_error(
         &["train", "--resume", "/no/such/run"],
-        "not a checkpoint folder",
+        "`/no/such/run` does not exist",
     );
     assert_input_error(
         &["eval", "--checkpoint", "/no/such/run"],
-        "not a checkpoint folder",
+        "`/no/such/run` does not exist",
     );
     std::fs::remove_dir_all(tmp).ok();
+}
+
+/// A fresh temp path (not created) unique to this process and call.
+fn unique_temp(name: &str) -> std::path::PathBuf {
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("swarm-cli-{name}-{}-{n}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// A tiny V4 training into `dir` (checkpoint every episode), with `extra` flags.
+fn tiny_train(dir: &std::path::Path, episodes: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "train",
+        "--scenario",
+        "v4",
+        "--episodes",
+        episodes,
+        "--seed",
+        "7",
+        "--out",
+        dir.to_str().unwrap(),
+        "--json",
+        "--set",
+        "train.checkpoint_every=1",
+    ];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(extra);
+    swarm(&args)
+}
+
+/// The episode column of metrics.csv, after checking its header.
+fn metric_episodes(dir: &std::path::Path) -> Vec<u64> {
+    csv_episodes(
+        dir,
+        "metrics.csv",
+        "episode,return,outcome,epsilon,loss,decisions,seconds",
+    )
+}
+
+/// The episode column of a run's CSV file, after checking its header.
+fn csv_episodes(dir: &std::path::Path, name: &str, header: &str) -> Vec<u64> {
+    let csv = std::fs::read_to_string(dir.join(name)).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some(header));
+    lines
+        .map(|l| {
+            l.split(',')
+                .next()
+                .and_then(|e| e.parse().ok())
+                .unwrap_or_else(|| panic!("bad row `{l}` in\n{csv}"))
+        })
+        .collect()
+}
+
+fn checkpoint_spec(dir: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("checkpoint/spec.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+#[test]
+fn train_refuses_a_non_empty_out_unless_forced() {
+    let dir = unique_temp("force");
+    let d = dir.to_str().unwrap();
+    let out = tiny_train(&dir, "2", &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(metric_episodes(&dir), [0, 1]);
+    // A second run into the same folder would replace the first: refused.
+    let out = tiny_train(&dir, "1", &[]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(
+        err.contains(d) && err.contains(&format!("--resume {d}")) && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(metric_episodes(&dir), [0, 1], "the first run is untouched");
+    // Any other file makes a folder non-empty too.
+    let other = unique_temp("force-other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), "mine").unwrap();
+    assert_eq!(tiny_train(&other, "1", &[]).status.code(), Some(2));
+    // --force replaces the run: the new run's files only.
+    let out = tiny_train(&dir, "1", &["--force"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(metric_episodes(&dir), [0]);
+    assert_eq!(checkpoint_spec(&dir)["learn"]["train"]["episodes"], 1);
+    let progress = std::fs::read_to_string(dir.join("checkpoint/progress.json")).unwrap();
+    let progress: serde_json::Value = serde_json::from_str(&progress).unwrap();
+    assert_eq!(progress["episode"], 1);
+    // --force is for a new run only.
+    assert_input_error(&["train", "--resume", d, "--force"], "--force");
+    std::fs::remove_dir_all(dir).ok();
+    std::fs::remove_dir_all(other).ok();
+}
+
+#[cfg(unix)]
+#[test]
+fn sigterm_checkpoints_and_resume_keeps_each_episode_once() {
+    let dir = unique_temp("sigterm");
+    let d = dir.to_str().unwrap();
+    let mut args = vec![
+        "train",
+        "--scenario",
+        "v4",
+        "--episodes",
+        "100000",
+        "--seed",
+        "9",
+        "--out",
+        d,
+        "--json",
+        "--set",
+        "train.checkpoint_every=100000",
+        "--set",
+        "train.eval_every=1",
+        "--set",
+        "train.eval_episodes=1",
+    ];
+    args.extend_from_slice(TINY);
+    let child = Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(&args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    let started = std::time::Instant::now();
+    loop {
+        let rows = std::fs::read_to_string(dir.join("metrics.csv"))
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0);
+        if rows >= 2 {
+            break;
+        }
+        assert!(
+            started.elapsed().as_secs() < 300,
+            "no two episodes in 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(143), "{err}");
+    assert!(
+        err.contains("stopped by SIGTERM") && err.contains(&format!("--resume {d}")),
+        "{err}"
+    );
+    // It finished the episode in progress and checkpointed there: the rows match.
+    let lines = json_lines(&out);
+    let summary = &lines.last().unwrap()["summary"];
+    assert_eq!(summary["stopped"], "SIGTERM");
+    let stopped_at = summary["episodes"].as_u64().unwrap();
+    let rows = metric_episodes(&dir);
+    assert!(stopped_at >= 2);
+    assert_eq!(rows, (0..stopped_at).collect::<Vec<_>>());
+    // One evaluation after each episode, numbered by the episodes trained by then.
+    assert_eq!(
+        csv_episodes(
+            &dir,
+            "evals.csv",
+            "episode,win_rate,return_mean,draw_rate,loss_rate"
+        ),
+        (1..=stopped_at).collect::<Vec<_>>()
+    );
+    let progress = std::fs::read_to_string(dir.join("checkpoint/progress.json")).unwrap();
+    let progress: serde_json::Value = serde_json::from_str(&progress).unwrap();
+    assert_eq!(progress["episode"], stopped_at);
+    // A crash after the checkpoint (a kill -9, a power cut) leaves rows of episodes the
+    // resume plays again, and maybe half a row: append both.
+    let mut csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    csv.push_str(&format!("{stopped_at},1.5,win,0.5,0.25,12,0.010\n"));
+    csv.push_str(&format!("{},1.5,w", stopped_at + 1));
+    std::fs::write(dir.join("metrics.csv"), csv).unwrap();
+    let mut evals = std::fs::read_to_string(dir.join("evals.csv")).unwrap();
+    evals.push_str(&format!(
+        "{},1,2,0,0\n{},0.",
+        stopped_at + 1,
+        stopped_at + 2
+    ));
+    std::fs::write(dir.join("evals.csv"), evals).unwrap();
+    let total = stopped_at + 2;
+    let t = total.to_string();
+    let out = swarm(&["train", "--resume", d, "--episodes", &t, "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    let summary = &lines.last().unwrap()["summary"];
+    assert_eq!(summary["resumed_at"], stopped_at);
+    assert_eq!(summary["trained"], 2);
+    assert_eq!(summary["episodes"], total);
+    assert_eq!(metric_episodes(&dir), (0..total).collect::<Vec<_>>());
+    assert_eq!(
+        csv_episodes(
+            &dir,
+            "evals.csv",
+            "episode,win_rate,return_mean,draw_rate,loss_rate"
+        ),
+        (1..=total).collect::<Vec<_>>()
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn resume_applies_the_keys_that_may_change_and_refuses_the_rest() {
+    let dir = unique_temp("resume-set");
+    let d = dir.to_str().unwrap();
+    let out = tiny_train(&dir, "2", &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lr = checkpoint_spec(&dir)["learn"]["train"]["lr"]
+        .as_f64()
+        .unwrap();
+    assert_ne!(lr, 0.0025);
+    assert_input_error(
+        &["train", "--resume", d, "--set", "network.d=32"],
+        "`--set network.d=32`: cannot change on resume (the networks and buffer were built with it); keys that may change: train.episodes, train.lr",
+    );
+    assert_input_error(
+        &["train", "--resume", d, "--set", "combat.rho_a=5"],
+        "`--set combat.rho_a=5`: cannot change on resume",
+    );
+    assert_input_error(
+        &["train", "--resume", d, "--set", "train.nope=1"],
+        "unknown config key `train.nope`",
+    );
+    assert_input_error(
+        &["train", "--resume", d, "--set", "train.lr=-1"],
+        "`train.lr` = -1 is out of range",
+    );
+    // A run cannot be shortened below what its checkpoint has done.
+    assert_input_error(
+        &["train", "--resume", d, "--episodes", "1"],
+        "`--episodes 1`: the checkpoint has done 2 episodes already",
+    );
+    // Nothing was trained or cut by the refusals.
+    assert_eq!(metric_episodes(&dir), [0, 1]);
+    // An allowed key is applied: the checkpoint's spec and config.toml show it.
+    let out = swarm(&[
+        "train",
+        "--resume",
+        d,
+        "--episodes",
+        "3",
+        "--set",
+        "train.lr=0.0025",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stdout.contains("resumed at 2, trained 1, now 3"),
+        "{stdout}"
+    );
+    let spec = checkpoint_spec(&dir);
+    assert_eq!(spec["learn"]["train"]["lr"], 0.0025);
+    assert_eq!(spec["learn"]["train"]["episodes"], 3);
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config.contains("lr = 0.0025"), "{config}");
+    assert!(
+        config.contains(&format!(
+            "# changed on resume at episode 2: train.lr {lr} -> 0.0025"
+        )),
+        "{config}"
+    );
+    // The checkpoint folder itself is accepted too, as `eval --checkpoint` accepts it.
+    let ckpt = dir.join("checkpoint");
+    let out = swarm(&[
+        "train",
+        "--resume",
+        ckpt.to_str().unwrap(),
+        "--episodes",
+        "4",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines[0]["episode"], 3);
+    let summary = &lines.last().unwrap()["summary"];
+    assert_eq!(summary["resumed_at"], 3);
+    assert_eq!(summary["trained"], 1);
+    assert_eq!(summary["episodes"], 4);
+    assert_eq!(metric_episodes(&dir), [0, 1, 2, 3]);
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config.contains("train.lr"), "the history is kept: {config}");
+    assert_eq!(checkpoint_spec(&dir)["learn"]["train"]["lr"], 0.0025);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn resume_and_eval_name_a_missing_folder_and_a_folder_without_a_checkpoint() {
+    let missing = unique_temp("missing");
+    let m = missing.to_str().unwrap();
+    assert_input_error(&["train", "--resume", m], &format!("`{m}` does not exist"));
+    assert_input_error(
+        &["eval", "--checkpoint", m],
+        &format!("`{m}` does not exist"),
+    );
+    let empty = unique_temp("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = empty.to_str().unwrap();
+    assert_input_error(&["train", "--resume", e], "not a checkpoint folder");
+    assert_input_error(&["eval", "--checkpoint", e], "not a checkpoint folder");
+    std::fs::remove_dir_all(empty).ok();
+}
+
+#[test]
+fn clap_errors_keep_their_tips_and_possible_values_on_one_line() {
+    assert_input_error(
+        &["train", "--episode", "3"],
+        "tip: a similar argument exists: '--episodes'",
+    );
+    assert_input_error(
+        &["eval", "--checkpoint", "x", "--layout", "Fresh"],
+        "[possible values: fresh, train]",
+    );
+    // clap has no tip of its own here: `swarm` adds one.
+    assert_input_error(
+        &["train", "--seed", "-3"],
+        "unexpected argument '-3' found; tip: '-3' was read as a flag, not as the value of '--seed' (negative values are not accepted)",
+    );
+    // Missing arguments are still named.
+    assert_input_error(&["train"], "--out");
+}
+
+#[test]
+fn toml_errors_name_the_file_line_and_column() {
+    let dir = unique_temp("toml");
+    std::fs::create_dir_all(&dir).unwrap();
+    let profile = dir.join("bad.toml");
+    std::fs::write(&profile, "[world]\nepisode_steps = 40\nradius = = 2\n").unwrap();
+    let p = profile.to_str().unwrap();
+    assert_input_error(&["sim", "--profile", p], &format!("{p}:3:10: invalid TOML"));
+    let map = dir.join("map.toml");
+    std::fs::write(&map, "name = \"m\"\nwidth = 10.0\nheight = 10.0 10\n").unwrap();
+    let m = map.to_str().unwrap();
+    assert_input_error(&["sim", "--map", m], &format!("{m}:3:10: invalid TOML"));
+    std::fs::remove_dir_all(dir).ok();
 }
 
 #[test]
