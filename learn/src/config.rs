@@ -419,3 +419,10 @@ impl Validate for LearnConfig {
         Ok(())
     }
 }
+
+/// The shipped learning defaults (`configs/default.toml`) as written, comments
+/// included: the base document of [`LearnConfig::load`], and where `swarm config show`
+/// reads each key's meaning.
+pub fn defaults_toml() -> &'static str {
+    DEFAULTS
+}
