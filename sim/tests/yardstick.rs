@@ -150,11 +150,13 @@ fn aim(world: &World, i: usize) -> f32 {
     best.1
 }
 
-#[test]
-fn the_rule_escapes_exactly_where_its_condition_holds() {
+/// Checks every decision of `rule` on 20 protocol layouts against the condition
+/// "escape available, step <= steps, aim > aim" written out here; returns how often
+/// it escaped, chased while facing an enemy after `steps`, and chased while not
+/// facing one within `steps`, escape being available in both.
+fn check_rule(rule: EarlyRule, steps: u32, min_aim: f32) -> (usize, usize, usize) {
     let sc = v4();
     let mut env = env(&sc);
-    let rule = EarlyRule::default();
     let (mut escapes, mut facing_late, mut early_not_facing) = (0, 0, 0);
     for seed in protocol_seeds(0, 10, 2) {
         check_decisions(
@@ -164,24 +166,40 @@ fn the_rule_escapes_exactly_where_its_condition_holds() {
             |world, step, i, avail| {
                 let can_escape = avail[MacroAction::Escape.index()];
                 let a = aim(world, i);
-                if can_escape && step <= 100 && a > 0.7 {
+                if can_escape && step <= steps && a > min_aim {
                     escapes += 1;
                     MacroAction::Escape
                 } else {
-                    facing_late += usize::from(can_escape && step > 100 && a > 0.7);
-                    early_not_facing += usize::from(can_escape && step <= 100 && a <= 0.7);
+                    facing_late += usize::from(can_escape && step > steps && a > min_aim);
+                    early_not_facing += usize::from(can_escape && step <= steps && a <= min_aim);
                     preferred(&CHASE, avail)
                 }
             },
         );
     }
-    // Both sides of both parts of the condition occur on these layouts.
+    (escapes, facing_late, early_not_facing)
+}
+
+#[test]
+fn the_rule_escapes_exactly_where_its_condition_holds() {
+    // The default rule: both sides of both parts of its condition occur.
+    let (escapes, facing_late, early_not_facing) = check_rule(EarlyRule::default(), 100, 0.7);
     assert!(escapes > 0, "the rule never escaped");
     assert!(facing_late > 0, "no late decision facing an enemy");
     assert!(
         early_not_facing > 0,
         "no early decision not facing an enemy"
     );
+    // Other parameters move the condition with them.
+    for (steps, aim) in [(90, 0.3), (250, -0.3), (200, 0.9)] {
+        let (escapes, facing_late, early_not_facing) =
+            check_rule(EarlyRule { steps, aim }, steps, aim);
+        assert!(escapes > 0, "steps {steps}, aim {aim}: never escaped");
+        assert!(
+            facing_late + early_not_facing > 0,
+            "steps {steps}, aim {aim}: always escaped"
+        );
+    }
 }
 
 #[test]
