@@ -85,15 +85,14 @@ fn bench_train(args: BenchTrainArgs) -> Result<(), CliError> {
     let train_ms = started.elapsed().as_secs_f64() * 1000.0 / args.steps as f64;
     // Acting: one forward pass for all N agents of a decision point.
     let n = trainer.scenario.n;
-    let policy =
-        swarm_learn::policy::Policy::new(&trainer.learner.nets.actor, trainer.scenario.rows());
+    let policy = trainer.policy();
     let obs = trainer.env.reset(3)?;
     let h = vec![0.0f32; n * policy.hidden_size()];
-    policy.forward(&h, &obs.obs);
+    policy.act_all(&h, &obs.obs, &obs.state);
     let reps = 20;
     let started = Instant::now();
     for _ in 0..reps {
-        std::hint::black_box(policy.forward(&h, &obs.obs));
+        std::hint::black_box(policy.act_all(&h, &obs.obs, &obs.state));
     }
     let act_ms = started.elapsed().as_secs_f64() * 1000.0 / reps as f64;
     let params = trainer.learner.params();

@@ -5,7 +5,9 @@
 
 mod bench;
 mod bound;
+mod config_cmd;
 mod error;
+mod experiment;
 mod sim;
 mod train;
 
@@ -27,15 +29,22 @@ struct Cli {
 enum Command {
     /// Play episodes of the game with a built-in blue team (expert or random) against the red expert.
     Sim(sim::SimArgs),
-    /// Train a method (Transformer QMIX with ESS: `ours`) against the red expert.
+    /// Train a method (a preset of the component table, `ours` by default) against the red expert.
     Train(train::TrainArgs),
-    /// Evaluate a checkpoint's greedy policy (paper Table II protocol).
+    /// Evaluate a checkpoint's greedy policy or a built-in policy (paper Table II protocol).
     Eval(train::EvalArgs),
+    /// Train and evaluate a grid of methods x scales x seeds with the yardsticks; write Table II and Figs. 2-3.
+    Experiment(experiment::ExperimentArgs),
+    /// The method presets: rows of the component table (timing, experience, actor, mixer).
+    Presets(experiment::PresetsArgs),
     /// Benchmarks of the hot paths.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
     /// The winnable bound: the layouts of `swarm eval` that any of TRIES varied blue trajectories wins.
     Bound(bound::BoundArgs),
+    /// The configuration: every key `--set` takes, with its default, allowed values and meaning.
+    #[command(subcommand)]
+    Config(config_cmd::ConfigCommand),
 }
 
 /// Folds clap's error text into one line: its first line names the problem; when it
@@ -131,8 +140,11 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim::run(args),
         Command::Train(args) => train::run_train(args),
         Command::Eval(args) => train::run_eval(args),
+        Command::Experiment(args) => experiment::run_experiment(args),
+        Command::Presets(args) => experiment::run_presets(args),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Bound(args) => bound::run(args),
+        Command::Config(cmd) => config_cmd::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

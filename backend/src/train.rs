@@ -537,11 +537,39 @@ pub enum LayoutArg {
     Train,
 }
 
+/// The built-in blue policies `swarm eval --policy` plays (learning.md's yardsticks).
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PolicyArg {
+    /// Uniformly random valid macro-actions.
+    Random,
+    /// Always chase when possible, else support, else search, else escape.
+    Chase,
+    /// The distilled rule: always chase, but escape early when facing the nearest enemy.
+    Rule,
+}
+
 #[derive(Args, Debug)]
 pub struct EvalArgs {
-    /// A run folder or its checkpoint/ folder.
-    #[arg(long, value_name = "DIR")]
-    pub checkpoint: PathBuf,
+    /// A run folder or its checkpoint/ folder: its greedy policy.
+    #[arg(
+        long,
+        value_name = "DIR",
+        required_unless_present = "policy",
+        conflicts_with = "policy"
+    )]
+    pub checkpoint: Option<PathBuf>,
+    /// A built-in blue policy instead of a checkpoint, on the same layouts and seeds.
+    #[arg(long, value_enum)]
+    pub policy: Option<PolicyArg>,
+    /// Scale for --policy: v4, v8, v12, or vN.
+    #[arg(long, default_value = "v4", conflicts_with = "checkpoint")]
+    pub scenario: String,
+    /// Game profile for --policy: `paper`, `seed`, or a profile TOML file.
+    #[arg(long, default_value = "paper", conflicts_with = "checkpoint")]
+    pub profile: String,
+    /// Game override `key=value` for --policy (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "checkpoint")]
+    pub set: Vec<String>,
     /// Episodes per batch.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub episodes: u64,
@@ -549,13 +577,16 @@ pub struct EvalArgs {
     pub batches: u64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Fresh random layouts (the paper's protocol) or the training layout.
+    /// Fresh random layouts (the paper's protocol) or the training layout (checkpoints).
     #[arg(long, value_enum, default_value = "fresh")]
     pub layout: LayoutArg,
-    /// 0: the greedy policy (the protocol); 1: uniformly random valid macro-actions
-    /// on the same layouts (the random baseline).
+    /// 0: the greedy policy (the protocol); 1: uniformly random valid actions on the
+    /// same layouts (checkpoints).
     #[arg(long, default_value_t = 0.0)]
     pub epsilon: f32,
+    /// Write every evaluation episode's recording as DIR/episode-NNNNN.json.
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
     #[arg(long)]
     pub json: bool,
     #[arg(long, default_value = "cpu")]
@@ -563,42 +594,76 @@ pub struct EvalArgs {
 }
 
 pub fn run_eval(args: EvalArgs) -> Result<(), CliError> {
+    use swarm_learn::eval::{evaluate_yardstick, Seeds};
+    use swarm_sim::yardstick::{EarlyRule, Yardstick};
     if !(0.0..=1.0).contains(&args.epsilon) {
         return Err(CliError::Input(format!(
             "--epsilon {} is out of range: allowed [0, 1]",
             args.epsilon
         )));
     }
-    let dev = device(&args.device)?;
-    let dir = checkpoint_dir(&args.checkpoint, "--checkpoint")?;
-    let (spec, nets) = swarm_learn::checkpoint::load_nets(&dir, &dev)?;
-    let layout = match args.layout {
-        LayoutArg::Fresh => LayoutKind::Fresh,
-        LayoutArg::Train => LayoutKind::Train,
+    if let Some(dir) = &args.record {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::Input(format!("--record {}: {e}", dir.display())))?;
+    }
+    let seeds = Seeds {
+        episodes: args.episodes,
+        batches: args.batches,
+        seed: args.seed,
     };
-    let r = evaluate(
-        &spec,
-        &nets,
-        args.episodes,
-        args.batches,
-        args.seed,
-        layout,
-        args.epsilon,
-    )?;
+    let mut write_recording = |k: u64, rec: swarm_sim::Recording| -> Result<(), LearnError> {
+        let dir = args.record.as_ref().expect("recording only with --record");
+        let path = dir.join(format!("episode-{k:05}.json"));
+        std::fs::write(&path, rec.to_json()).map_err(|e| LearnError::io(&path, e))
+    };
+    let record: Option<swarm_learn::eval::OnRecording> = if args.record.is_some() {
+        Some(&mut write_recording)
+    } else {
+        None
+    };
+    let (name, scenario, r) = match (&args.checkpoint, args.policy) {
+        (Some(ckpt), _) => {
+            let dev = device(&args.device)?;
+            let dir = checkpoint_dir(ckpt, "--checkpoint")?;
+            let (spec, policy) = swarm_learn::checkpoint::load_policy(&dir, &dev)?;
+            let layout = match args.layout {
+                LayoutArg::Fresh => LayoutKind::Fresh,
+                LayoutArg::Train => LayoutKind::Train,
+            };
+            let r = evaluate(&spec, &policy, seeds, layout, args.epsilon, record)?;
+            (spec.method.clone(), spec.scenario.clone(), r)
+        }
+        (None, Some(p)) => {
+            if matches!(args.layout, LayoutArg::Train) || args.epsilon != 0.0 {
+                return Err(CliError::Input(
+                    "--layout train and --epsilon apply to a --checkpoint, not to --policy".into(),
+                ));
+            }
+            let y = match p {
+                PolicyArg::Random => Yardstick::Random,
+                PolicyArg::Chase => Yardstick::Chase,
+                PolicyArg::Rule => Yardstick::Rule(EarlyRule::default()),
+            };
+            let spec = RunSpec::new("ours", &args.scenario, &args.profile, 0, &args.set)?;
+            let r = evaluate_yardstick(&spec, y, seeds, record)?;
+            (y.name().to_string(), spec.scenario.clone(), r)
+        }
+        (None, None) => unreachable!("clap requires --checkpoint or --policy"),
+    };
     if args.json {
         println!(
             "{}",
-            json!({"win_rate_mean": r.win_rate_mean, "win_rate_std": r.win_rate_std, "return_mean": r.return_mean,
+            json!({"policy": name, "scenario": scenario, "episodes": r.episodes,
+                   "win_rate_mean": r.win_rate_mean, "win_rate_std": r.win_rate_std, "return_mean": r.return_mean,
                    "return_std": r.return_std, "draw_rate": r.draw_rate, "loss_rate": r.loss_rate,
                    "kills_mean": r.kills_mean, "deaths_mean": r.deaths_mean,
                    "macro_action_shares": {"search": r.macro_action_shares[0], "escape": r.macro_action_shares[1],
-                                           "support": r.macro_action_shares[2], "chase": r.macro_action_shares[3]}})
+                                           "support": r.macro_action_shares[2], "chase": r.macro_action_shares[3]},
+                   "outcomes": r.per_episode.iter().map(|e| e.outcome.name()).collect::<Vec<_>>()})
         );
     } else {
         println!(
-            "{} {} ({} episodes): win rate {:.1} % +- {:.1}, return {:.1} +- {:.1}, draws {:.1} %, losses {:.1} %, kills {:.2}, deaths {:.2}",
-            spec.method,
-            spec.scenario,
+            "{name} {scenario} ({} episodes): win rate {:.1} % +- {:.1}, return {:.1} +- {:.1}, draws {:.1} %, losses {:.1} %, kills {:.2}, deaths {:.2}",
             r.episodes,
             100.0 * r.win_rate_mean,
             100.0 * r.win_rate_std,

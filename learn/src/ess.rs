@@ -172,13 +172,13 @@ impl Collector {
             p.reward += reward;
             p.tau += 1;
         }
-        for i in 0..self.n {
-            if let Some(p) = self.open[i].as_mut() {
+        for ((open, own), &alive) in self.open.iter_mut().zip(&mut self.own).zip(alive_after) {
+            if let Some(p) = open.as_mut() {
                 p.reward += reward;
                 p.tau += 1;
-                if !alive_after[i] {
+                if !alive {
                     p.terminal = true;
-                    self.own[i].points.push(self.open[i].take().expect("open"));
+                    own.points.extend(open.take());
                 }
             }
         }

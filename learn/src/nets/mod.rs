@@ -37,8 +37,10 @@ pub struct Dims {
     pub actions: usize,
 }
 
-/// The per-agent network of a method (or the central one).
+/// The per-agent network of a method (or the central one). One exists per run, so
+/// the variants' different sizes cost nothing.
 #[derive(Module, Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum ActorNet {
     Transformer(TransformerActor),
     MlpGru(MlpGruActor),
@@ -94,6 +96,7 @@ impl ActorNet {
 
 /// A learned mixer.
 #[derive(Module, Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum MixerNet {
     Transformer(TransformerMixer),
     Qmix(QmixMixer),
