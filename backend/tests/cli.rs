@@ -768,3 +768,165 @@ fn bad_bound_input_exits_with_2_and_one_line() {
         "more than 10000000 layouts",
     );
 }
+
+/// The leaves of a JSON tree by dotted key (an array is one leaf).
+fn leaf_keys(value: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
+    match value {
+        serde_json::Value::Object(map) => {
+            for (k, v) in map {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                leaf_keys(v, &key, out);
+            }
+        }
+        _ => out.push(prefix.to_string()),
+    }
+}
+
+fn config_show_json(extra: &[&str]) -> Vec<serde_json::Value> {
+    let mut args = vec!["config", "show", "--json"];
+    args.extend_from_slice(extra);
+    let out = swarm(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(out.stderr.is_empty(), "{}", stderr(&out));
+    json_lines(&out)
+}
+
+#[test]
+fn config_show_lists_every_key_with_its_default_range_and_meaning() {
+    let rows = config_show_json(&[]);
+    let get = |key: &str| {
+        rows.iter()
+            .find(|r| r["key"] == key)
+            .unwrap_or_else(|| panic!("{key} is not listed"))
+    };
+    let rho_a = get("combat.rho_a");
+    assert_eq!(rho_a["allowed"], "(0, 10000]");
+    assert_eq!(rho_a["default"], 6.0);
+    assert_eq!(rho_a["config"], "game");
+    assert_eq!(rho_a["meaning"], "attack radius rho_a, m");
+    assert_eq!(get("train.lr")["allowed"], "(0, 1]");
+    assert_eq!(get("train.lr")["default"], 0.0005);
+    assert_eq!(get("train.lr")["config"], "learn");
+    let variants = |key: &str| -> Vec<String> {
+        let allowed = get(key)["allowed"].as_str().unwrap().to_string();
+        allowed.split(" | ").map(str::to_string).collect()
+    };
+    assert_eq!(
+        variants("method.mixer"),
+        ["transformer", "qmix", "none", "central"]
+    );
+    assert_eq!(
+        variants("macro_actions.timing"),
+        ["event", "sync", "primitive"]
+    );
+    assert_eq!(variants("perception.obs_reload"), ["true", "false"]);
+    assert_eq!(
+        get("macro_actions.primitive_speeds")["default"],
+        serde_json::json!([0.0, 0.5, 1.0])
+    );
+    for r in &rows {
+        assert_keys(r, &["key", "default", "allowed", "meaning", "config"]);
+        let meaning = r["meaning"].as_str().unwrap();
+        assert!(
+            !meaning.trim().is_empty(),
+            "no meaning (add a # comment to its TOML line): {r}"
+        );
+        assert!(!r["allowed"].as_str().unwrap().is_empty(), "{r}");
+    }
+    // Exactly the leaf keys of the two resolved configs, each once.
+    let game = serde_json::to_value(swarm_sim::GameConfig::paper()).unwrap();
+    let learn = swarm_learn::config::LearnConfig::load("ours", &[]).unwrap();
+    let (mut game_keys, mut learn_keys) = (Vec::new(), Vec::new());
+    leaf_keys(&game, "", &mut game_keys);
+    leaf_keys(&serde_json::to_value(&learn).unwrap(), "", &mut learn_keys);
+    assert_eq!(rows.len(), game_keys.len() + learn_keys.len());
+    let listed = |config: &str| {
+        let mut keys: Vec<String> = rows
+            .iter()
+            .filter(|r| r["config"] == config)
+            .map(|r| r["key"].as_str().unwrap().to_string())
+            .collect();
+        keys.sort();
+        keys
+    };
+    game_keys.sort();
+    learn_keys.sort();
+    assert_eq!(listed("game"), game_keys);
+    assert_eq!(listed("learn"), learn_keys);
+    // Every listed key is one that `--set` takes, and its listed default is accepted.
+    for r in &rows {
+        let assignment = format!("{}={}", r["key"].as_str().unwrap(), r["default"]);
+        let ok = if r["config"] == "game" {
+            swarm_sim::GameConfig::load("paper", std::slice::from_ref(&assignment)).map(drop)
+        } else {
+            swarm_learn::config::LearnConfig::load("ours", std::slice::from_ref(&assignment))
+                .map(drop)
+        };
+        assert!(ok.is_ok(), "--set {assignment}: {ok:?}");
+    }
+}
+
+#[test]
+fn config_show_follows_the_method_and_profile_and_prints_a_table() {
+    let rows = config_show_json(&["--method", "smarl", "--profile", "seed"]);
+    let default = |key: &str| rows.iter().find(|r| r["key"] == key).unwrap()["default"].clone();
+    assert_eq!(default("method.mixer"), "qmix");
+    // As in `swarm train`: the method's timing is the game's.
+    assert_eq!(default("macro_actions.timing"), "primitive");
+    let seed = swarm_sim::GameConfig::load("seed", &[]).unwrap();
+    assert_eq!(default("world.map"), seed.world.map.as_str());
+
+    let out = swarm(&["config", "show"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("combat.rho_a "))
+        .unwrap_or_else(|| panic!("no combat.rho_a line: {text}"));
+    let cols: Vec<&str> = line
+        .split("  ")
+        .map(str::trim)
+        .filter(|c| !c.is_empty())
+        .collect();
+    assert_eq!(
+        cols,
+        [
+            "combat.rho_a",
+            "6.0",
+            "(0, 10000]",
+            "attack radius rho_a, m"
+        ]
+    );
+    for section in [
+        "[world]",
+        "[combat]",
+        "[macro_actions]",
+        "[method]",
+        "[train]",
+    ] {
+        assert_eq!(
+            text.lines().filter(|l| *l == section).count(),
+            1,
+            "{section}: {text}"
+        );
+    }
+    // One line per key (indented), besides titles, column headers, sections and the note.
+    let key_lines = text
+        .lines()
+        .filter(|l| l.starts_with("  ") && !l.starts_with("  KEY "))
+        .count();
+    assert_eq!(key_lines, config_show_json(&[]).len(), "{text}");
+
+    assert_input_error(
+        &["config", "show", "--profile", "nope"],
+        "unknown profile `nope`",
+    );
+    assert_input_error(
+        &["config", "show", "--method", "nope"],
+        "unknown method `nope`",
+    );
+}
