@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use swarm_learn::checkpoint::load_spec;
 use swarm_learn::config::LearnConfig;
 use swarm_learn::eval::{evaluate, LayoutKind};
-use swarm_learn::trainer::{device, EpisodeMetrics};
+use swarm_learn::trainer::{device, EVALS_HEADER, METRICS_HEADER};
 use swarm_learn::{LearnError, RunSpec, Trainer};
 use swarm_sim::layers::Layers;
 use swarm_sim::ConfigError;
@@ -92,11 +92,6 @@ pub struct TrainArgs {
     pub set: Vec<String>,
 }
 
-const CSV_HEADER: &str = "episode,return,outcome,epsilon,loss,decisions,seconds";
-/// The periodic evaluations (`train.eval_every`): `episode` is the number of episodes
-/// trained when it ran (as in the experiment's evals.csv).
-const EVALS_HEADER: &str = "episode,win_rate,return_mean,draw_rate,loss_rate";
-
 /// The files of a run folder that `--force` removes.
 const RUN_FILES: &[&str] = &[
     "config.toml",
@@ -111,26 +106,6 @@ const RUN_FILES: &[&str] = &[
 
 /// Marks the lines of config.toml that record what a resume changed.
 const CHANGED_MARK: &str = "# changed on resume";
-
-fn eval_row(m: &EpisodeMetrics) -> Option<String> {
-    let e = m.eval.as_ref()?;
-    Some(format!(
-        "{},{},{},{},{}\n",
-        m.episode + 1,
-        e.win_rate_mean,
-        e.return_mean,
-        e.draw_rate,
-        e.loss_rate
-    ))
-}
-
-fn csv_row(m: &EpisodeMetrics) -> String {
-    let loss = m.loss.map_or(String::new(), |l| l.to_string());
-    format!(
-        "{},{},{},{},{},{},{:.3}\n",
-        m.episode, m.ret, m.outcome, m.epsilon, loss, m.decisions, m.seconds
-    )
-}
 
 /// The episode of a complete row of a CSV with `header`, or None for anything else
 /// (a header, a half-written row).
@@ -250,7 +225,7 @@ fn write_run_files(dir: &Path, spec: &RunSpec, force: bool) -> Result<(), CliErr
     std::fs::create_dir_all(dir)
         .map_err(|e| CliError::Input(format!("--out {}: {e}", dir.display())))?;
     write_atomic(&dir.join("config.toml"), &config_text(spec, &[]))?;
-    write_atomic(&dir.join("metrics.csv"), &format!("{CSV_HEADER}\n"))?;
+    write_atomic(&dir.join("metrics.csv"), &format!("{METRICS_HEADER}\n"))?;
     write_atomic(&dir.join("evals.csv"), &format!("{EVALS_HEADER}\n"))
 }
 
@@ -393,7 +368,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
             t.learner.cfg = learn;
             // Each episode once: the rows of the episodes the checkpoint holds, and the
             // evaluations that ran by then.
-            let dropped = cut_csv(&dir.join("metrics.csv"), CSV_HEADER, |e| e < at)?
+            let dropped = cut_csv(&dir.join("metrics.csv"), METRICS_HEADER, |e| e < at)?
                 + cut_csv(&dir.join("evals.csv"), EVALS_HEADER, |e| e <= at)?;
             // config.toml keeps what every resume changed, above the values now in force.
             let config = dir.join("config.toml");
@@ -471,8 +446,8 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
             break None;
         }
         let m = trainer.train_episode()?;
-        csv.write_all(csv_row(&m).as_bytes()).map_err(&csv_err)?;
-        if let Some(row) = eval_row(&m) {
+        csv.write_all(m.csv_row().as_bytes()).map_err(&csv_err)?;
+        if let Some(row) = m.eval_row() {
             evals.write_all(row.as_bytes()).map_err(&evals_err)?;
         }
         if args.json {

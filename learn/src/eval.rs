@@ -73,11 +73,9 @@ pub struct EvalReport {
     pub per_episode: Vec<EpisodeOutcome>,
 }
 
+/// Mean and sample standard deviation (n - 1; 0 for one value), as the report's tables.
 fn mean_std(v: &[f64]) -> (f64, f64) {
-    let n = v.len().max(1) as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
-    (mean, var.sqrt())
+    crate::report::mean_std(v).unwrap_or((0.0, 0.0))
 }
 
 /// A callback that receives the recording of evaluation episode k (layout order).

@@ -26,7 +26,7 @@ use crate::eval::{evaluate, evaluate_yardstick, EvalReport, LayoutKind, Seeds};
 use crate::report::{
     self, BoundResult, Cell, CurvePoint, EvalPoint, Outcomes, ReportSummary, YardstickResult,
 };
-use crate::trainer::{RunSpec, Trainer, VALIDATION_SEED};
+use crate::trainer::{RunSpec, Trainer, EVALS_HEADER, METRICS_HEADER, VALIDATION_SEED};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::io::Write;
@@ -300,41 +300,19 @@ fn run_cell(
     let mut metrics =
         std::fs::File::create(&metrics_path).map_err(|e| LearnError::io(&metrics_path, e))?;
     let io = |e: std::io::Error| LearnError::io(&metrics_path, e);
-    writeln!(
-        metrics,
-        "episode,return,outcome,epsilon,loss,decisions,seconds"
-    )
-    .map_err(io)?;
-    let mut evals = String::from("episode,win_rate,return_mean,draw_rate,loss_rate\n");
+    writeln!(metrics, "{METRICS_HEADER}").map_err(io)?;
+    let mut evals = format!("{EVALS_HEADER}\n");
     let (mut curve, mut eval_curve) = (Vec::new(), Vec::new());
     while !trainer.is_finished() {
         let m = trainer.train_episode()?;
-        writeln!(
-            metrics,
-            "{},{},{},{},{},{},{:.3}",
-            m.episode,
-            m.ret,
-            m.outcome,
-            m.epsilon,
-            m.loss.map_or(String::new(), |l| l.to_string()),
-            m.decisions,
-            m.seconds
-        )
-        .map_err(io)?;
+        metrics.write_all(m.csv_row().as_bytes()).map_err(io)?;
         curve.push(CurvePoint {
             episode: m.episode,
             ret: f64::from(m.ret),
             win: m.outcome == "win",
         });
         if let Some(e) = &m.eval {
-            evals += &format!(
-                "{},{},{},{},{}\n",
-                m.episode + 1,
-                e.win_rate_mean,
-                e.return_mean,
-                e.draw_rate,
-                e.loss_rate
-            );
+            evals += &m.eval_row().unwrap_or_default();
             eval_curve.push(EvalPoint {
                 episode: m.episode + 1,
                 win_rate: e.win_rate_mean,

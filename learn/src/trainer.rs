@@ -151,6 +151,38 @@ pub struct EpisodeMetrics {
     pub eval: Option<EvalReport>,
 }
 
+/// The header of a run's `metrics.csv`, one row per training episode
+/// ([`EpisodeMetrics::csv_row`]).
+pub const METRICS_HEADER: &str = "episode,return,outcome,epsilon,loss,decisions,seconds";
+
+/// The header of a run's `evals.csv`, one row per periodic evaluation
+/// ([`EpisodeMetrics::eval_row`]); `episode` counts the episodes trained by then.
+pub const EVALS_HEADER: &str = "episode,win_rate,return_mean,draw_rate,loss_rate";
+
+impl EpisodeMetrics {
+    /// This episode's row of `metrics.csv`, with its newline.
+    pub fn csv_row(&self) -> String {
+        let loss = self.loss.map_or(String::new(), |l| l.to_string());
+        format!(
+            "{},{},{},{},{},{},{:.3}\n",
+            self.episode, self.ret, self.outcome, self.epsilon, loss, self.decisions, self.seconds
+        )
+    }
+
+    /// The row of `evals.csv` of the evaluation after this episode, if one ran.
+    pub fn eval_row(&self) -> Option<String> {
+        let e = self.eval.as_ref()?;
+        Some(format!(
+            "{},{},{},{},{}\n",
+            self.episode + 1,
+            e.win_rate_mean,
+            e.return_mean,
+            e.draw_rate,
+            e.loss_rate
+        ))
+    }
+}
+
 /// Counters and random state that a checkpoint must hold to resume exactly.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Progress {

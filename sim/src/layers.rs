@@ -107,10 +107,16 @@ impl Layers {
         let value = Value::Table(self.table.clone());
         let cfg: T = serde_path_to_error::deserialize(value).map_err(|e| {
             let key = e.path().to_string();
-            ConfigError::Invalid {
-                key,
-                message: e.into_inner().to_string(),
-            }
+            // The toml crate appends "in `key`" on a line of its own; the key is
+            // already named, and errors are one line.
+            let inner = e.into_inner().to_string();
+            let message = inner
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with("in `"))
+                .collect::<Vec<_>>()
+                .join(" ");
+            ConfigError::Invalid { key, message }
         })?;
         cfg.validate()?;
         Ok(cfg)
@@ -224,6 +230,21 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_bad_enum_value_is_one_line_naming_the_choices() {
+        let cfg: Result<crate::GameConfig, _> = {
+            let mut l = Layers::from_str(crate::config::BUILTIN_PROFILES[0].1, "paper").unwrap();
+            l.set("macro_actions.timing=zzz").unwrap();
+            l.build()
+        };
+        let text = cfg.unwrap_err().to_string();
+        assert_eq!(text.lines().count(), 1, "{text}");
+        assert!(
+            text.contains("macro_actions.timing") && text.contains("`primitive`"),
+            "{text}"
+        );
+    }
 
     #[test]
     fn line_col_counts_lines_and_characters_from_one() {
