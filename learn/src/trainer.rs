@@ -192,7 +192,7 @@ pub struct Progress {
     pub epsilon: f32,
     pub layout: Option<Layout>,
     pub rng: ChaCha8Rng,
-    /// Seconds of training so far (all sessions).
+    /// Seconds of training so far (the first run and every resume), periodic evaluations not included.
     pub seconds: f64,
 }
 
