@@ -825,6 +825,63 @@ fn wins01(wins: &[bool], l: usize) -> Vec<f64> {
     wins[..l].iter().map(|&w| f64::from(u8::from(w))).collect()
 }
 
+/// D[s][l] = win_a(s, l) - win_b(s, l) over the seeds both groups have and the
+/// protocol layouts both evaluations have (the common prefix).
+fn method_matrix(a: &Group, b: &Group) -> Vec<Vec<f64>> {
+    let pairs: Vec<(&Cell, &Cell)> = a
+        .by_seed
+        .iter()
+        .filter_map(|(seed, c)| b.by_seed.get(seed).map(|o| (*c, *o)))
+        .collect();
+    let l = pairs
+        .iter()
+        .map(|(c, o)| c.eval.wins.len().min(o.eval.wins.len()))
+        .min()
+        .unwrap_or(0);
+    pairs
+        .iter()
+        .map(|(c, o)| {
+            let (m, r) = (wins01(&c.eval.wins, l), wins01(&o.eval.wins, l));
+            m.iter().zip(&r).map(|(x, y)| x - y).collect()
+        })
+        .collect()
+}
+
+/// The pairs of methods whose order the paper claims beyond `ours` being best (CTDE
+/// above the fully centralised and fully decentralised baselines; SMARL last), as
+/// (higher, lower).
+pub const CLAIM_PAIRS: &[(&str, &str)] = &[
+    ("ctde_hmarl", "fc_hmarl"),
+    ("ctde_hmarl", "fd_hmarl"),
+    ("fc_hmarl", "smarl"),
+    ("fd_hmarl", "smarl"),
+    ("ctde_hmarl", "smarl"),
+];
+
+/// The paired differences of [`CLAIM_PAIRS`] at every scale where both methods have
+/// cells; `method` reads "a − b".
+pub fn claim_differences(cells: &[Cell]) -> Vec<PairedDifference> {
+    let groups = group_cells(cells);
+    let mut scales: Vec<&str> = groups.iter().map(|g| g.scenario).collect();
+    scales.sort_by(|a, b| compare_scenarios(a, b));
+    scales.dedup();
+    let mut out = Vec::new();
+    for (a, b) in CLAIM_PAIRS {
+        for s in &scales {
+            if let (Some(ga), Some(gb)) = (find_group(&groups, a, s), find_group(&groups, b, s)) {
+                let name = format!("{a} − {b}");
+                out.extend(difference(
+                    &name,
+                    RowKind::Method,
+                    s,
+                    &method_matrix(ga, gb),
+                ));
+            }
+        }
+    }
+    out
+}
+
 /// Builds one difference from its matrix; None when the matrix is empty.
 fn difference(
     method: &str,
@@ -868,24 +925,12 @@ pub fn paired_differences(
         let Some(ours) = find_group(&groups, REFERENCE_METHOD, g.scenario) else {
             continue;
         };
-        let pairs: Vec<(&Cell, &Cell)> = g
-            .by_seed
-            .iter()
-            .filter_map(|(seed, c)| ours.by_seed.get(seed).map(|o| (*c, *o)))
-            .collect();
-        let l = pairs
-            .iter()
-            .map(|(c, o)| c.eval.wins.len().min(o.eval.wins.len()))
-            .min()
-            .unwrap_or(0);
-        let d: Vec<Vec<f64>> = pairs
-            .iter()
-            .map(|(c, o)| {
-                let (m, r) = (wins01(&c.eval.wins, l), wins01(&o.eval.wins, l));
-                m.iter().zip(&r).map(|(a, b)| a - b).collect()
-            })
-            .collect();
-        out.extend(difference(g.method, RowKind::Method, g.scenario, &d));
+        out.extend(difference(
+            g.method,
+            RowKind::Method,
+            g.scenario,
+            &method_matrix(g, ours),
+        ));
     }
     let against_ours = |scenario: &str, other: &[bool]| -> Vec<Vec<f64>> {
         let Some(ours) = find_group(&groups, REFERENCE_METHOD, scenario) else {
@@ -1155,6 +1200,18 @@ fn report_markdown(
         100.0 * CI_PERCENTILES.1
     );
     out.push_str(&paired_markdown(diffs));
+    out.push_str("\n## The paper's other orderings, paired\n\n");
+    out.push_str(
+        "CTDE-HMARL above FC-HMARL and FD-HMARL, and SMARL last: each row is the \
+         difference in win rate of the first method minus the second (points), paired and \
+         bootstrapped as above. A claim holds here where the interval lies above 0.\n\n",
+    );
+    let claims = claim_differences(cells);
+    if claims.is_empty() {
+        out.push_str("No pair measured yet.\n");
+    } else {
+        out.push_str(&paired_markdown(&claims).replacen("| vs `ours` |", "| pair |", 1));
+    }
     out.push_str("\n## Seeds and layouts behind the numbers\n\n");
     let counts = counts_markdown(cells, yardsticks, bounds, diffs);
     if counts.is_empty() {
@@ -2087,6 +2144,35 @@ mod tests {
         assert_eq!(mean_std(&[f64::NAN]), None);
         let (m, s) = mean_std(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]).unwrap();
         assert!(close(m, 5.0, 1e-12) && close(s, (32.0f64 / 7.0).sqrt(), 1e-12));
+    }
+
+    #[test]
+    fn the_papers_orderings_are_paired_method_against_method() {
+        // Two seeds, four layouts: CTDE wins 3 and 2 where FC wins 1 and 2 (D means
+        // +0.5 and 0); FD has only seed 0; SMARL nowhere.
+        let cells = vec![
+            cell("ctde_hmarl", "v8", 0, &[1, 1, 1, 0], &[0.0; 4], 1.0),
+            cell("ctde_hmarl", "v8", 1, &[1, 0, 1, 0], &[0.0; 4], 1.0),
+            cell("fc_hmarl", "v8", 0, &[1, 0, 0, 0], &[0.0; 4], 1.0),
+            cell("fc_hmarl", "v8", 1, &[1, 0, 1, 0], &[0.0; 4], 1.0),
+            cell("fd_hmarl", "v8", 0, &[0, 0, 0, 0], &[0.0; 4], 1.0),
+        ];
+        let d = claim_differences(&cells);
+        assert_eq!(d.len(), 2, "{d:?}");
+        assert_eq!(d[0].method, "ctde_hmarl − fc_hmarl");
+        assert_eq!((d[0].seeds, d[0].layouts), (2, 4));
+        assert!(close(d[0].win_rate_diff, 0.25, 1e-12));
+        assert!(
+            // Every D is 0 or +1, so every resampled mean lies in [0, 1].
+            d[0].ci_low >= 0.0 && d[0].ci_high <= 1.0 && d[0].ci_high > 0.25,
+            "{:?}",
+            d[0]
+        );
+        assert_eq!(d[1].method, "ctde_hmarl − fd_hmarl");
+        assert_eq!(d[1].seeds, 1, "only the seeds both have");
+        assert!(close(d[1].win_rate_diff, 0.75, 1e-12));
+        let md = report_markdown(&[], &[], &cells, &[], &[]);
+        assert!(md.contains("| ctde_hmarl − fc_hmarl | +25.0 ["), "{md}");
     }
 
     #[test]
