@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use swarm_learn::config::{component_name, PRESETS};
 use swarm_learn::eval::Seeds;
-use swarm_learn::experiment::{run, Event, Grid};
+use swarm_learn::experiment::{finished_cells, prepare, run, write_report, Event, Grid};
 use swarm_learn::trainer::device;
 
 #[derive(Args, Debug)]
@@ -53,6 +53,9 @@ pub struct ExperimentArgs {
     /// One JSON line per finished cell, then the summary, instead of a progress bar.
     #[arg(long)]
     pub json: bool,
+    /// Only rewrite the report of what DIR holds now (the same grid); train nothing.
+    #[arg(long)]
+    pub report_only: bool,
     #[arg(long, default_value = "cpu")]
     pub device: String,
 }
@@ -78,6 +81,29 @@ pub fn run_experiment(args: ExperimentArgs) -> Result<(), CliError> {
         bound_tries: args.bound_tries,
     };
     let dev = device(&args.device)?;
+    if args.report_only {
+        if !args.out.join("grid.json").exists() {
+            return Err(CliError::Input(format!(
+                "--report-only: {} holds no experiment (no grid.json)",
+                args.out.display()
+            )));
+        }
+        prepare(&args.out, &grid)?;
+        let summary = write_report(&args.out, &grid)?;
+        let cells = finished_cells(&args.out, &grid).len();
+        if args.json {
+            println!(
+                "{}",
+                json!({"report": {"out": args.out.display().to_string(), "cells": cells, "files": summary.files}})
+            );
+        } else {
+            println!(
+                "report of {cells} finished cells in {}",
+                args.out.join("table2.md").display()
+            );
+        }
+        return Ok(());
+    }
     let bar = progress(0, args.json, "episodes");
     let counts = Mutex::new((0usize, 0usize)); // (finished, total)
     let started = std::time::Instant::now();
