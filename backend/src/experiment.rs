@@ -30,6 +30,7 @@ pub struct ExperimentArgs {
     /// Evaluation episodes per batch (protocol: 10 batches of 10).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub eval_episodes: u64,
+    /// Evaluation batches (mean +- std over them in `swarm eval`).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     pub eval_batches: u64,
     /// Seed of the evaluation layouts (the protocol's: 1000).
@@ -56,6 +57,7 @@ pub struct ExperimentArgs {
     /// Only rewrite the report of what DIR holds now (the same grid); train nothing.
     #[arg(long)]
     pub report_only: bool,
+    /// cpu, or wgpu when built with `--features wgpu`.
     #[arg(long, default_value = "cpu")]
     pub device: String,
 }
