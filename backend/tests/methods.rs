@@ -327,6 +327,19 @@ fn bad_grids_and_policies_exit_with_code_2() {
             &["eval", "--policy", "chase", "--layout", "train"],
             "--layout train",
         ),
+        (
+            &[
+                "experiment",
+                "--methods",
+                "ours",
+                "--seeds",
+                "1",
+                "--report-only",
+                "--out",
+                dir,
+            ],
+            "no grid.json",
+        ),
         (&["eval"], "--checkpoint"),
     ];
     for (args, needle) in cases {
@@ -337,18 +350,6 @@ fn bad_grids_and_policies_exit_with_code_2() {
         assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
     }
     assert!(!out_dir.exists(), "a refused grid writes nothing");
-    let out = swarm(&[
-        "experiment",
-        "--methods",
-        "ours",
-        "--seeds",
-        "1",
-        "--report-only",
-        "--out",
-        dir,
-    ]);
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    assert!(stderr(&out).contains("no grid.json"), "{}", stderr(&out));
     // A folder that holds another grid is refused.
     std::fs::create_dir_all(&out_dir).unwrap();
     std::fs::write(out_dir.join("notes.txt"), "mine").unwrap();
