@@ -4,9 +4,10 @@
 //! over the batches, with every episode's outcome kept for paired comparisons.
 //!
 //! Episode e of batch b plays `env.reset(episode_seed(seed, b + 1, e))`: the same seed
-//! gives the same layouts to every player, so comparisons are paired.
+//! gives the same layouts to every player, so comparisons are paired. Recorded episodes
+//! of a learned policy carry its explained decisions (Q-values, attention).
 
-use crate::episode::{play, EpisodeResult};
+use crate::episode::{play, Acting, EpisodeResult};
 use crate::error::LearnError;
 use crate::policy::Policy;
 use crate::trainer::RunSpec;
@@ -83,7 +84,8 @@ pub type OnRecording<'a> = &'a mut dyn FnMut(u64, Recording) -> Result<(), Learn
 
 /// Evaluates `policy` for `spec`: greedy with `epsilon = 0` (the protocol), and
 /// uniformly random valid actions with `epsilon = 1` (the random baseline on exactly
-/// the same layouts and seeds). With `record`, every episode is recorded and handed to it.
+/// the same layouts and seeds). With `record`, every episode is recorded, each decision
+/// explained on its frame, and handed to it; the report is the same either way.
 pub fn evaluate(
     spec: &RunSpec,
     policy: &Policy,
@@ -99,7 +101,11 @@ pub fn evaluate(
         LayoutKind::Fresh => None,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seeds.seed);
-    let acting = spec.acting(epsilon, false);
+    // Recorded episodes of a learned policy carry its explained decisions.
+    let acting = Acting {
+        explain: record.is_some(),
+        ..spec.acting(epsilon, false)
+    };
     evaluate_with(
         &mut env,
         seeds,
@@ -198,4 +204,58 @@ pub fn evaluate_yardstick(
             choices: y.decisions,
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::tests::tiny_trainer;
+
+    #[test]
+    fn recorded_evaluations_of_a_learned_policy_carry_explained_decisions() {
+        let t = tiny_trainer("ours", &[]);
+        let policy = t.policy();
+        let seeds = Seeds {
+            episodes: 2,
+            batches: 1,
+            seed: 5,
+        };
+        let plain = evaluate(&t.spec, &policy, seeds, LayoutKind::Fresh, 0.0, None).unwrap();
+        let mut recordings = Vec::new();
+        let mut keep = |k: u64, rec: Recording| {
+            recordings.push((k, rec));
+            Ok(())
+        };
+        let recorded = evaluate(
+            &t.spec,
+            &policy,
+            seeds,
+            LayoutKind::Fresh,
+            0.0,
+            Some(&mut keep),
+        )
+        .unwrap();
+        assert_eq!(plain, recorded, "recording changes no result");
+        assert_eq!(recordings.len(), 2);
+        for (k, rec) in &recordings {
+            let decisions: Vec<_> = rec.frames.iter().flat_map(|f| &f.decisions).collect();
+            assert!(!decisions.is_empty(), "episode {k}");
+            for d in decisions {
+                assert!(!d.explored, "greedy evaluation never explores");
+                assert!(d.attention.as_ref().is_some_and(|a| a.memory.is_some()));
+            }
+            assert_eq!(rec.outcome, Some(recorded.per_episode[*k as usize].outcome));
+        }
+        // Yardsticks record as before: no decisions.
+        let mut yard = Vec::new();
+        let mut keep = |_: u64, rec: Recording| {
+            yard.push(rec);
+            Ok(())
+        };
+        let y = swarm_sim::yardstick::Yardstick::Chase;
+        evaluate_yardstick(&t.spec, y, seeds, Some(&mut keep)).unwrap();
+        assert!(yard
+            .iter()
+            .all(|r| r.frames.iter().all(|f| f.decisions.is_empty())));
+    }
 }

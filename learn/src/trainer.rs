@@ -4,7 +4,8 @@
 //! for each episode:
 //!     epsilon <- linear schedule over the first `eps_anneal` of the episodes
 //!     play one episode with the current actor (batched epsilon-greedy acting),
-//!         collecting its ESS decision points
+//!         collecting its ESS decision points (and, when asked, recording it with
+//!         every decision explained)
 //!     push the episode into the replay buffer
 //!     `updates_per_episode` times: sample B sequences, one QMIX train step
 //!     every `eval_every` episodes: the greedy policy on fixed validation layouts
@@ -29,7 +30,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use swarm_sim::batch::episode_seed;
 use swarm_sim::perception::STATE_FEATURES;
-use swarm_sim::{Control, Env, EnvOptions, GameConfig, Layout, Map, Scenario};
+use swarm_sim::{Control, Env, EnvOptions, GameConfig, Layout, Map, Recording, Scenario};
 
 /// Everything that defines a run, resolved.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -125,6 +126,7 @@ impl RunSpec {
             eps,
             collect: collect.then_some(experience),
             every_step: experience == Experience::PerStep,
+            explain: false,
         }
     }
 }
@@ -288,20 +290,41 @@ impl Trainer {
 
     /// Plays one episode, stores it, and runs the episode's updates.
     pub fn train_episode(&mut self) -> Result<EpisodeMetrics, LearnError> {
+        Ok(self.train_episode_recorded(false)?.0)
+    }
+
+    /// [`Trainer::train_episode`], and with `record` the episode's recording (its
+    /// outcome set), every decision explained on the frame it was taken from. Recording
+    /// changes nothing else: the same actions, random draws, updates and metrics.
+    pub fn train_episode_recorded(
+        &mut self,
+        record: bool,
+    ) -> Result<(EpisodeMetrics, Option<Recording>), LearnError> {
         let started = Instant::now();
         let e = self.progress.episode;
         let eps = self.epsilon_for(e);
         self.progress.epsilon = eps;
         let policy = self.policy();
         let seed = episode_seed(self.spec.seed, 0, e);
+        // The trainer's env records exactly the episodes asked for.
+        self.env.set_recording(record);
+        let acting = Acting {
+            explain: record,
+            ..self.spec.acting(eps, true)
+        };
         let (result, episodes) = play(
             &mut self.env,
             &policy,
             self.progress.layout.as_ref(),
             seed,
-            self.spec.acting(eps, true),
+            acting,
             &mut self.progress.rng,
         )?;
+        let recording = if record {
+            self.env.take_recording()
+        } else {
+            None
+        };
         for ep in episodes.into_iter().flatten() {
             self.buffer.push(ep);
         }
@@ -329,7 +352,7 @@ impl Trainer {
         };
         let mut m = metrics(e, &result, eps, &losses, seconds);
         m.eval = eval;
-        Ok(m)
+        Ok((m, recording))
     }
 
     /// The acting copy of the current actor.
@@ -376,5 +399,58 @@ fn metrics(
         decisions: r.decisions,
         seconds,
         eval: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::policy::tests::tiny_trainer;
+
+    /// A run's metrics, `seconds` left out (the only field that may differ).
+    fn strip(m: &super::EpisodeMetrics) -> super::EpisodeMetrics {
+        super::EpisodeMetrics {
+            seconds: 0.0,
+            ..m.clone()
+        }
+    }
+
+    #[test]
+    fn recording_every_episode_trains_exactly_as_without() {
+        let sets = [
+            "train.episodes=3",
+            "train.updates_per_episode=1",
+            "train.batch=2",
+            "train.seq_len=3",
+            "train.eval_every=0",
+        ];
+        let mut plain = tiny_trainer("ours", &sets);
+        let mut watched = tiny_trainer("ours", &sets);
+        while !plain.is_finished() {
+            let (m0, none) = plain.train_episode_recorded(false).unwrap();
+            let (m1, rec) = watched.train_episode_recorded(true).unwrap();
+            assert!(none.is_none());
+            assert_eq!(strip(&m0), strip(&m1));
+            let rec = rec.expect("a recorded episode");
+            assert_eq!(rec.outcome.map(|o| o.name().to_string()), Some(m1.outcome));
+            let decisions: usize = rec.frames.iter().map(|f| f.decisions.len()).sum();
+            assert_eq!(decisions as u64, m1.decisions);
+            assert!(rec
+                .frames
+                .iter()
+                .flat_map(|f| &f.decisions)
+                .all(|d| d.attention.is_some()));
+        }
+        assert!(watched.is_finished());
+        assert!(plain.env.recording().is_none() && watched.env.recording().is_none());
+        assert!(watched.learner.updates > 0, "the run trained");
+        assert_eq!(plain.learner.updates, watched.learner.updates);
+        // train_episode is train_episode_recorded(false).
+        let mut again = tiny_trainer("ours", &sets);
+        let m = again.train_episode().unwrap();
+        let mut fresh = tiny_trainer("ours", &sets);
+        assert_eq!(
+            strip(&m),
+            strip(&fresh.train_episode_recorded(false).unwrap().0)
+        );
     }
 }

@@ -311,6 +311,19 @@ impl Env {
         self.recording.take()
     }
 
+    /// The recording of the current episode, to attach what the env cannot know (a
+    /// learned policy's [`crate::record::Decision`]s) to its frames; its last frame is
+    /// the current state.
+    pub fn recording_mut(&mut self) -> Option<&mut Recording> {
+        self.recording.as_mut()
+    }
+
+    /// Turns recording on or off from the next reset on (the current episode keeps
+    /// what it has), so one env can record some episodes and not others.
+    pub fn set_recording(&mut self, on: bool) {
+        self.opts.record = on;
+    }
+
     /// One step under `primitive` timing: `commands[i]` is `Some(k)` (command `k` of
     /// [`primitive_command`]) exactly for the blue agents that must decide (every live
     /// agent, every step).

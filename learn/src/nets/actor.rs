@@ -3,7 +3,8 @@
 //! Tokens [h_{k-1}, E z_1, ..., E z_I]: the recurrent hidden token, then one token per
 //! observation row through the shared embedding E (so the layer does not depend on N).
 //! Rows the agent does not see are masked out of the attention; the output at token 0
-//! is the new hidden state h_k, and Q(tau, .) = h_k W_u.
+//! is the new hidden state h_k, and Q(tau, .) = h_k W_u. The explained pass also gives
+//! token 0's attention over all tokens in the last block (what the new h_k attended to).
 
 use super::{tokenwise, Encoder};
 use crate::config::NetworkConfig;
@@ -34,6 +35,36 @@ impl TransformerActor {
     /// One decision step for a batch of B agent-samples: `h` [B, d], `obs` [B, I, n_f].
     /// Returns the new hidden state [B, d] and the Q-values [B, actions].
     pub fn forward(&self, h: Tensor<2>, obs: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
+        let (tokens, pad) = self.tokens(h, obs);
+        // Only token 0 is read, so the last block computes only token 0.
+        let h_new = self
+            .encoder
+            .forward(tokens, Some(pad), 1)
+            .squeeze_dim::<2>(1);
+        let q = self.q_head.forward(h_new.clone());
+        (h_new, q)
+    }
+
+    /// [`TransformerActor::forward`] (the same operations, so bit for bit the same h and
+    /// Q), and token 0's attention weights over the 1 + I tokens [B, 1 + I] in the last
+    /// block, averaged over heads: column 0 is the hidden-state token itself, column
+    /// 1 + r observation row r; unseen rows get exactly 0, and each row sums to 1.
+    pub fn forward_explained(
+        &self,
+        h: Tensor<2>,
+        obs: Tensor<3>,
+    ) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+        let (tokens, pad) = self.tokens(h, obs);
+        let (out, weights) = self.encoder.forward_with_attention(tokens, Some(pad), 1);
+        let h_new = out.squeeze_dim::<2>(1);
+        let q = self.q_head.forward(h_new.clone());
+        let [b, _heads, _, t] = weights.dims();
+        let attention = weights.mean_dim(1).reshape([b, t]);
+        (h_new, q, attention)
+    }
+
+    /// The tokens [h, E z_1, ..., E z_I] [B, 1 + I, d] and their padding mask [B, 1 + I].
+    fn tokens(&self, h: Tensor<2>, obs: Tensor<3>) -> (Tensor<3>, Tensor<2, Bool>) {
         let [b, _rows, _] = obs.dims();
         // A row is seen when one of its flags is set; unseen rows are all zero.
         let flags = obs
@@ -48,12 +79,6 @@ impl TransformerActor {
             vec![h.unsqueeze_dim::<3>(1), tokenwise(&self.embed, obs)],
             1,
         );
-        // Only token 0 is read, so the last block computes only token 0.
-        let h_new = self
-            .encoder
-            .forward(tokens, Some(pad), 1)
-            .squeeze_dim::<2>(1);
-        let q = self.q_head.forward(h_new.clone());
-        (h_new, q)
+        (tokens, pad)
     }
 }

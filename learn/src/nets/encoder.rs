@@ -10,6 +10,9 @@
 //! norms for one; the mixer reads its N agent and 3 hyper tokens. Every earlier block
 //! is computed in full, since each of its outputs feeds the next block's keys and
 //! values. `learn/tests/nets.rs` checks the result against burn's own encoder.
+//! [`Encoder::forward_with_attention`] also returns the last block's attention weights
+//! (the softmax it computes anyway), from the same operations as [`Encoder::forward`],
+//! so an explained forward pass gives bit for bit the same outputs.
 
 use crate::config::NetworkConfig;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
@@ -87,25 +90,60 @@ impl Encoder {
         pad: Option<Tensor<2, Bool>>,
         keep: usize,
     ) -> Tensor<3> {
+        self.run(tokens, pad, keep, false).0
+    }
+
+    /// [`Encoder::forward`], and the last block's attention weights [B, heads, keep, T]
+    /// (after the softmax: each query's weights over all T tokens sum to 1, padded
+    /// tokens get exactly 0). Panics for an encoder without blocks (`network.blocks`
+    /// is at least 1).
+    pub fn forward_with_attention(
+        &self,
+        tokens: Tensor<3>,
+        pad: Option<Tensor<2, Bool>>,
+        keep: usize,
+    ) -> (Tensor<3>, Tensor<4>) {
+        let (x, weights) = self.run(tokens, pad, keep, true);
+        (x, weights.expect("an encoder with blocks has attention"))
+    }
+
+    /// Both passes: `explain` keeps the last block's attention weights.
+    fn run(
+        &self,
+        tokens: Tensor<3>,
+        pad: Option<Tensor<2, Bool>>,
+        keep: usize,
+        explain: bool,
+    ) -> (Tensor<3>, Option<Tensor<4>>) {
         let [b, t, _] = tokens.dims();
         assert!(keep >= 1 && keep <= t, "keep {keep} of {t} tokens");
         let pad = pad.map(|p| p.reshape([b, 1, 1, t]));
         let last = self.blocks.len().saturating_sub(1);
         let mut x = tokens;
+        let mut weights = None;
         for (i, block) in self.blocks.iter().enumerate() {
             let queries = if i == last { keep } else { t };
-            x = block.forward(x, pad.clone(), queries);
+            let (y, w) = block.forward(x, pad.clone(), queries, explain && i == last);
+            x = y;
+            weights = w;
         }
         if self.blocks.is_empty() {
             x = x.narrow(1, 0, keep);
         }
-        x
+        (x, weights)
     }
 }
 
 impl Block {
-    /// Attends the first `queries` tokens of `x` [B, T, d] over all T; returns [B, queries, d].
-    fn forward(&self, x: Tensor<3>, pad: Option<Tensor<4, Bool>>, queries: usize) -> Tensor<3> {
+    /// Attends the first `queries` tokens of `x` [B, T, d] over all T; returns [B, queries, d],
+    /// and with `keep_weights` the attention weights [B, heads, queries, T] as well.
+    fn forward(
+        &self,
+        x: Tensor<3>,
+        pad: Option<Tensor<4, Bool>>,
+        queries: usize,
+        keep_weights: bool,
+    ) -> (Tensor<3>, Option<Tensor<4>>) {
         let [b, t, d] = x.dims();
         let (heads, d_k) = (self.heads, d / self.heads);
         let x_q = if queries < t {
@@ -125,12 +163,11 @@ impl Block {
         if let Some(pad) = pad {
             scores = scores.mask_fill(pad, MASKED_SCORE);
         }
-        let context = softmax(scores, 3)
-            .matmul(v)
-            .swap_dims(1, 2)
-            .reshape([b, queries, d]);
+        let weights = softmax(scores, 3);
+        let kept = keep_weights.then(|| weights.clone());
+        let context = weights.matmul(v).swap_dims(1, 2).reshape([b, queries, d]);
         let x = self.norm_1.forward(x_q + tokenwise(&self.output, context));
         let ff = tokenwise(&self.ff_outer, relu(tokenwise(&self.ff_inner, x.clone())));
-        self.norm_2.forward(x + ff)
+        (self.norm_2.forward(x + ff), kept)
     }
 }

@@ -85,6 +85,28 @@ impl ActorNet {
         }
     }
 
+    /// [`ActorNet::step`], and the Transformer actor's attention of token 0 over its
+    /// 1 + I tokens [B, 1 + I] (None for the MLP-GRU actor, which has no attention),
+    /// with bit for bit the same hidden state and Q-values.
+    #[allow(clippy::type_complexity)]
+    pub fn step_explained(
+        &self,
+        h: Tensor<2>,
+        obs: Tensor<3>,
+    ) -> Option<(Tensor<2>, Tensor<2>, Option<Tensor<2>>)> {
+        match self {
+            ActorNet::Transformer(a) => {
+                let (h_new, q, attention) = a.forward_explained(h, obs);
+                Some((h_new, q, Some(attention)))
+            }
+            ActorNet::MlpGru(a) => {
+                let (h_new, q) = a.forward(h, obs);
+                Some((h_new, q, None))
+            }
+            ActorNet::Central(_) => None,
+        }
+    }
+
     /// The central network, if this is one.
     pub fn central(&self) -> Option<&CentralNet> {
         match self {
