@@ -3,13 +3,21 @@
 //! Bad input (flags, configs, map files) prints one line that names the problem and
 //! exits with code 2; it never panics with a backtrace.
 
+mod api;
 mod bench;
 mod bound;
 mod config_cmd;
+mod downsample;
 mod error;
 mod experiment;
+mod jobs;
+mod live;
+mod queue;
+mod serve;
 mod sim;
+mod store;
 mod train;
+mod worker;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -27,6 +35,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The dashboard's API and WebSockets on 127.0.0.1:8080, with the store and a worker pool.
+    Serve(serve::ServeArgs),
     /// Play episodes of the game with a built-in blue team (expert or random) against the red expert.
     Sim(sim::SimArgs),
     /// Train a method (a preset of the component table, `ours` by default) against the red expert.
@@ -110,6 +120,16 @@ fn negative_value_tip(e: &clap::Error) -> Option<String> {
     })
 }
 
+/// Logs to stderr; `RUST_LOG` filters (default: info, sqlx's statements at warn).
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,sqlx=warn,tower_http=warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -137,6 +157,10 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
+        Command::Serve(args) => {
+            init_tracing();
+            serve::run(args)
+        }
         Command::Sim(args) => sim::run(args),
         Command::Train(args) => train::run_train(args),
         Command::Eval(args) => train::run_eval(args),

@@ -166,7 +166,7 @@ fn cut_csv(path: &Path, header: &str, keep: impl Fn(u64) -> bool) -> Result<usiz
     Ok(dropped + partial)
 }
 
-fn config_text(spec: &RunSpec, history: &[String]) -> String {
+pub(crate) fn config_text(spec: &RunSpec, history: &[String]) -> String {
     let mut text = String::from("# Resolved configuration of this run.\n");
     for line in history {
         text.push_str(line);
@@ -250,7 +250,7 @@ pub fn checkpoint_dir(path: &Path, flag: &str) -> Result<PathBuf, CliError> {
 /// The learning config a resume continues with: the checkpoint's, with the `--set`s
 /// of [`RESUME_KEYS`] and `--episodes` applied and validated. Every other key is
 /// refused by name. Also returns the changes as `key old -> new`.
-fn resume_config(
+pub(crate) fn resume_config(
     spec: &RunSpec,
     sets: &[String],
     episodes: Option<u64>,

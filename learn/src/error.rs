@@ -16,6 +16,9 @@ pub enum LearnError {
     /// A file that cannot be written.
     #[error("{path}: {message}")]
     Io { path: String, message: String },
+    /// Stopped on request between episodes (a server job asked to end).
+    #[error("interrupted on request")]
+    Interrupted,
 }
 
 impl LearnError {
@@ -37,7 +40,9 @@ impl LearnError {
     pub fn is_input(&self) -> bool {
         !matches!(
             self,
-            LearnError::Io { .. } | LearnError::Sim(SimError::Decision(_))
+            LearnError::Io { .. }
+                | LearnError::Sim(SimError::Decision(_))
+                | LearnError::Interrupted
         )
     }
 }

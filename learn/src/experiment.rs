@@ -233,6 +233,16 @@ fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
     if let Some(found) = read_json::<ScenarioYardsticks>(&path) {
         return Ok(found);
     }
+    let out = measure_yardsticks(grid, scenario)?;
+    std::fs::create_dir_all(path.parent().expect("a parent"))
+        .map_err(|e| LearnError::io(&path, e))?;
+    write_json(&path, &out)?;
+    Ok(out)
+}
+
+/// Measures the yardsticks and the bound of `scenario` for `grid`: the harness's
+/// yardstick cells, shared by `swarm experiment` and the server's batches.
+pub fn measure_yardsticks(grid: &Grid, scenario: &str) -> Result<ScenarioYardsticks, LearnError> {
     // The yardsticks play in the game of the grid's `ours` (event timing).
     let spec = grid.spec("ours", scenario, 0)?;
     let validation = Seeds {
@@ -271,14 +281,10 @@ fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
     } else {
         None
     };
-    let out = ScenarioYardsticks {
+    Ok(ScenarioYardsticks {
         yardsticks: results,
         bound,
-    };
-    std::fs::create_dir_all(path.parent().expect("a parent"))
-        .map_err(|e| LearnError::io(&path, e))?;
-    write_json(&path, &out)?;
-    Ok(out)
+    })
 }
 
 /// Trains and evaluates one cell into `cell_dir`.
