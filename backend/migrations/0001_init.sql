@@ -72,9 +72,9 @@ CREATE TABLE evals (
     run_id BIGINT NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
     episode BIGINT NOT NULL,
     win_rate DOUBLE PRECISION NOT NULL,
-    win_rate_std DOUBLE PRECISION NOT NULL,
+    win_rate_std DOUBLE PRECISION,
     return_mean DOUBLE PRECISION NOT NULL,
-    return_std DOUBLE PRECISION NOT NULL,
+    return_std DOUBLE PRECISION,
     draw_rate DOUBLE PRECISION NOT NULL,
     loss_rate DOUBLE PRECISION NOT NULL,
     PRIMARY KEY (run_id, episode)

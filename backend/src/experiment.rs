@@ -60,6 +60,14 @@ pub struct ExperimentArgs {
     /// cpu, or wgpu when built with `--features wgpu`.
     #[arg(long, default_value = "cpu")]
     pub device: String,
+    /// Run the grid as a batch in a store (sqlite://FILE, postgres://..., or `default`
+    /// for the one `swarm serve` uses), so the dashboard shows it; the report still
+    /// goes to --out.
+    #[arg(long, value_name = "URL", conflicts_with = "report_only")]
+    pub db: Option<String>,
+    /// Data folder of the store's checkpoints (default: the one `swarm serve` uses).
+    #[arg(long, value_name = "DIR", requires = "db")]
+    pub data: Option<PathBuf>,
 }
 
 pub fn run_experiment(args: ExperimentArgs) -> Result<(), CliError> {
@@ -83,6 +91,15 @@ pub fn run_experiment(args: ExperimentArgs) -> Result<(), CliError> {
         bound_tries: args.bound_tries,
     };
     let dev = device(&args.device)?;
+    if let Some(db) = &args.db {
+        if args.device != "cpu" {
+            return Err(CliError::Input(
+                "--db: the store's workers train on cpu".into(),
+            ));
+        }
+        let data = args.data.clone().unwrap_or_else(crate::serve::default_data);
+        return crate::local::experiment(grid, db, &data, args.jobs as usize, &args.out, args.json);
+    }
     if args.report_only {
         if !args.out.join("grid.json").exists() {
             return Err(CliError::Input(format!(

@@ -121,7 +121,8 @@ fn save_checkpoint(
         old = store.put_checkpoint(&mut tx, run, episode, "resume", &rel, bytes, job.token).await?;
     })?;
     if ok {
-        for p in old {
+        // Only folders of the data dir: an imported run's checkpoint is the user's.
+        for p in old.iter().filter(|p| Path::new(p).is_relative()) {
             let _ = std::fs::remove_dir_all(ctx.data.join(p));
         }
     } else {
@@ -341,7 +342,7 @@ fn yardsticks(ctx: &Ctx, job: &Claimed) -> Result<(), JobError> {
         .ok_or_else(|| JobError::Other(format!("batch {batch} is gone")))?;
     let result = swarm_learn::experiment::measure_yardsticks(&b.grid, &scenario)?;
     fenced!(ctx, job, store, tx => {
-        store.put_yardsticks(&mut tx, batch, &scenario, &result, job.id).await?;
+        store.put_yardsticks(&mut tx, batch, &scenario, &result, Some(job.id)).await?;
         store.end_lease(&mut tx, job.id, job.token, "done", None).await?;
     })?;
     Ok(())

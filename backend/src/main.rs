@@ -10,8 +10,10 @@ mod config_cmd;
 mod downsample;
 mod error;
 mod experiment;
+mod import;
 mod jobs;
 mod live;
+mod local;
 mod queue;
 mod serve;
 mod sim;
@@ -37,6 +39,8 @@ struct Cli {
 enum Command {
     /// The dashboard's API and WebSockets on 127.0.0.1:8080, with the store and a worker pool.
     Serve(serve::ServeArgs),
+    /// Bring run folders, experiment folders and recordings into the store (the dashboard shows them).
+    Import(import::ImportArgs),
     /// Play episodes of the game with a built-in blue team (expert or random) against the red expert.
     Sim(sim::SimArgs),
     /// Train a method (a preset of the component table, `ours` by default) against the red expert.
@@ -161,6 +165,7 @@ fn main() -> ExitCode {
             init_tracing();
             serve::run(args)
         }
+        Command::Import(args) => import::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Train(args) => train::run_train(args),
         Command::Eval(args) => train::run_eval(args),

@@ -9,6 +9,14 @@
 use crate::store::{Store, StoreResult};
 use sqlx::{Any, Row, Transaction};
 
+/// Which jobs a pool takes: all, or only a batch's or a run's (the CLI working its
+/// own submission).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Scope {
+    pub batch: Option<i64>,
+    pub run: Option<i64>,
+}
+
 /// A job a worker holds.
 #[derive(Clone, Debug)]
 pub struct Claimed {
@@ -81,13 +89,13 @@ impl Store {
         owner: &str,
         ttl_ms: i64,
         class: &str,
-        batch: Option<i64>,
+        scope: Scope,
     ) -> StoreResult<Option<Claimed>> {
         let mut tx = self.begin().await?;
         let sql = self.sql(&format!(
             "UPDATE jobs SET state = 'leased', lease_owner = $1, lease_token = lease_token + 1, \
              lease_until = {{now}} + $2, heartbeat_at = {{now}}, updated_at = {{now}}, stop_requested = NULL \
-             WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND class = $3 AND ($4 = 0 OR batch_id = $4) \
+             WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND class = $3 AND ($4 = 0 OR batch_id = $4) AND ($5 = 0 OR run_id = $5) \
              ORDER BY priority DESC, id LIMIT 1{}) \
              RETURNING id, kind, run_id, batch_id, evaluation_id, payload, lease_token",
             self.dialect.skip_locked()
@@ -96,7 +104,8 @@ impl Store {
             .bind(owner)
             .bind(ttl_ms)
             .bind(class)
-            .bind(batch.unwrap_or(0))
+            .bind(scope.batch.unwrap_or(0))
+            .bind(scope.run.unwrap_or(0))
             .fetch_optional(&mut *tx)
             .await?;
         let Some(row) = row else {
@@ -420,7 +429,11 @@ mod tests {
                 let mut k = 0u64;
                 loop {
                     let _ = s.reap().await.unwrap();
-                    let Some(job) = s.claim(&owner, 200, "compute", None).await.unwrap() else {
+                    let Some(job) = s
+                        .claim(&owner, 200, "compute", Scope::default())
+                        .await
+                        .unwrap()
+                    else {
                         let left: i64 =
                             sqlx::query("SELECT COUNT(*) AS n FROM jobs WHERE state <> 'done'")
                                 .fetch_one(&s.pool)
@@ -472,7 +485,7 @@ mod tests {
         let s = store("stop").await;
         enqueue_n(&s, 1).await;
         let job = s
-            .claim("w", 10_000, "compute", None)
+            .claim("w", 10_000, "compute", Scope::default())
             .await
             .unwrap()
             .unwrap();

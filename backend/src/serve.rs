@@ -214,7 +214,14 @@ async fn serve(
         ttl_ms: (args.lease_ttl * 1000.0) as i64,
         owner: owner.clone(),
     });
-    let pool = (slots > 0).then(|| Pool::new(ctx.clone(), slots, cancel.clone()));
+    let pool = (slots > 0).then(|| {
+        Pool::new(
+            ctx.clone(),
+            slots,
+            crate::queue::Scope::default(),
+            cancel.clone(),
+        )
+    });
     if let Some(p) = &pool {
         tokio::spawn(p.clone().claim_loop());
     }
@@ -281,7 +288,7 @@ async fn serve(
     Ok(())
 }
 
-async fn wait_signal() -> &'static str {
+pub(crate) async fn wait_signal() -> &'static str {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{signal, SignalKind};

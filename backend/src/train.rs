@@ -68,7 +68,7 @@ pub struct TrainArgs {
     pub seed: u64,
     /// Run folder: resolved config, metrics.csv, checkpoint/. It must be empty or new,
     /// unless --force.
-    #[arg(long, value_name = "DIR", required_unless_present = "resume")]
+    #[arg(long, value_name = "DIR", required_unless_present_any = ["resume", "db"])]
     pub out: Option<PathBuf>,
     /// Replace the run in a non-empty --out folder (its config.toml, metrics.csv and
     /// checkpoint/ are removed first).
@@ -90,6 +90,13 @@ pub struct TrainArgs {
     pub device: String,
     #[arg(long = "set", value_name = "KEY=VALUE", help = set_help())]
     pub set: Vec<String>,
+    /// Train the run in a store (sqlite://FILE, postgres://..., or `default` for the
+    /// one `swarm serve` uses) instead of a run folder, so the dashboard shows it.
+    #[arg(long, value_name = "URL", conflicts_with_all = ["out", "resume", "force"])]
+    pub db: Option<String>,
+    /// Data folder of the store's checkpoints (default: the one `swarm serve` uses).
+    #[arg(long, value_name = "DIR", requires = "db")]
+    pub data: Option<PathBuf>,
 }
 
 /// The files of a run folder that `--force` removes.
@@ -342,6 +349,20 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
         )));
     }
     let dev = device(&args.device)?;
+    if let Some(db) = &args.db {
+        if args.device != "cpu" {
+            return Err(CliError::Input(
+                "--db: the store's workers train on cpu".into(),
+            ));
+        }
+        let mut set = args.set.clone();
+        if let Some(e) = args.episodes {
+            set.push(format!("train.episodes={e}"));
+        }
+        let spec = RunSpec::new(&args.method, &args.scenario, &args.profile, args.seed, &set)?;
+        let data = args.data.clone().unwrap_or_else(crate::serve::default_data);
+        return crate::local::train(spec, &args.profile, &args.set, db, &data, args.json);
+    }
     // The run folder, its checkpoint folder, and where a resume started.
     let (mut trainer, dir, ckpt, resumed_at) = match &args.resume {
         Some(path) => {

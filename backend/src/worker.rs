@@ -6,7 +6,7 @@
 
 use crate::jobs;
 use crate::live::Hub;
-use crate::queue::{Beat, Claimed};
+use crate::queue::{Beat, Claimed, Scope};
 use crate::store::Store;
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -77,6 +77,7 @@ impl Ctx {
 pub struct Pool {
     pub ctx: Arc<Ctx>,
     pub slots: usize,
+    pub scope: Scope,
     running: Mutex<HashMap<i64, Arc<JobControl>>>,
     threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
     /// Wakes the claim loop (a local enqueue, a finished job).
@@ -85,10 +86,11 @@ pub struct Pool {
 }
 
 impl Pool {
-    pub fn new(ctx: Arc<Ctx>, slots: usize, cancel: CancellationToken) -> Arc<Pool> {
+    pub fn new(ctx: Arc<Ctx>, slots: usize, scope: Scope, cancel: CancellationToken) -> Arc<Pool> {
         Arc::new(Pool {
             ctx,
             slots,
+            scope,
             running: Mutex::new(HashMap::new()),
             threads: Mutex::new(Vec::new()),
             wake: Notify::new(),
@@ -121,7 +123,7 @@ impl Pool {
                 match self
                     .ctx
                     .store
-                    .claim(&self.ctx.owner, self.ctx.ttl_ms, "compute", None)
+                    .claim(&self.ctx.owner, self.ctx.ttl_ms, "compute", self.scope)
                     .await
                 {
                     Ok(Some(job)) => self.start(job),

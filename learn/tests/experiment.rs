@@ -89,13 +89,34 @@ fn a_grid_resumes_where_it_stopped_and_gives_the_same_table() {
     assert_eq!(trained, vec!["ctde_hmarl-v2-s1".to_string()]);
     assert!(marker.exists(), "a finished cell was left alone");
     let again = std::fs::read_to_string(dir.join("table2.csv")).unwrap();
-    assert_eq!(again, table, "the same seeds give the same table");
+    // The retrained cell's wall time is new; everything learned is the same.
+    assert_eq!(
+        without_minutes(&again),
+        without_minutes(&table),
+        "the same seeds give the same table"
+    );
 
     // Another grid in the same folder is refused, by name of the folder.
     let err = run(&dir, &grid(3), 1, &Device::flex(), |_| {}).unwrap_err();
     assert!(err.is_input());
     assert!(err.to_string().contains("holds another grid"), "{err}");
     std::fs::remove_dir_all(dir).ok();
+}
+
+/// A table2.csv without its `train_minutes_*` columns (wall-clock time).
+fn without_minutes(table: &str) -> Vec<String> {
+    let header: Vec<&str> = table.lines().next().unwrap_or("").split(',').collect();
+    table
+        .lines()
+        .map(|l| {
+            l.split(',')
+                .zip(&header)
+                .filter(|(_, h)| !h.starts_with("train_minutes"))
+                .map(|(v, _)| v)
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect()
 }
 
 #[test]

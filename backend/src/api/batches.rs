@@ -149,7 +149,10 @@ pub async fn create_batch(
         }
     }
     let mut tx = st.store.begin().await?;
-    let id = st.store.insert_batch(&mut tx, &grid, cells as i64).await?;
+    let id = st
+        .store
+        .insert_batch(&mut tx, "api", &grid, cells as i64)
+        .await?;
     for s in &grid.scenarios {
         st.store
             .enqueue(
@@ -174,7 +177,7 @@ pub async fn create_batch(
         let mut spec = base.clone();
         spec.seed = cell.seed;
         insert_run_job_tx(
-            &st,
+            &st.store,
             &mut tx,
             "batch",
             Some(id),

@@ -260,7 +260,7 @@ pub async fn insert_run_job(
 ) -> ApiResult<i64> {
     let mut tx = st.store.begin().await?;
     let id = insert_run_job_tx(
-        st,
+        &st.store,
         &mut tx,
         origin,
         batch,
@@ -280,7 +280,7 @@ pub async fn insert_run_job(
 
 #[allow(clippy::too_many_arguments)]
 pub async fn insert_run_job_tx(
-    st: &AppState,
+    store: &crate::store::Store,
     tx: &mut sqlx::Transaction<'static, sqlx::Any>,
     origin: &str,
     batch: Option<i64>,
@@ -293,8 +293,7 @@ pub async fn insert_run_job_tx(
     priority: i64,
 ) -> ApiResult<i64> {
     let config = crate::train::config_text(spec, &[]);
-    let id = st
-        .store
+    let id = store
         .insert_run(
             tx,
             NewRun {
@@ -313,7 +312,7 @@ pub async fn insert_run_job_tx(
             },
         )
         .await?;
-    st.store
+    store
         .enqueue(
             tx,
             NewJob {

@@ -11,6 +11,7 @@ use super::extract::{parse_id, Params};
 use super::runs::get_run_or_404;
 use super::AppState;
 use crate::live::EpisodeFrames;
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::extract::{Path, State};
 use axum::http::{header, HeaderMap, StatusCode};
@@ -73,10 +74,20 @@ fn take_slot(st: &AppState) -> ApiResult<Slot> {
     Ok(slot)
 }
 
-fn upgrade(ws: WebSocketUpgrade) -> WebSocketUpgrade {
-    ws.max_message_size(4096)
+/// The upgrade, checked after the id and origin (so an unknown id is a 404 either
+/// way); a plain GET is told to upgrade.
+fn upgrade(ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>) -> ApiResult<WebSocketUpgrade> {
+    let ws = ws.map_err(|e| {
+        ApiError::new(
+            StatusCode::UPGRADE_REQUIRED,
+            "upgrade_required",
+            format!("a WebSocket route: {e}"),
+        )
+    })?;
+    Ok(ws
+        .max_message_size(4096)
         .write_buffer_size(64 << 10)
-        .max_write_buffer_size(256 << 10)
+        .max_write_buffer_size(256 << 10))
 }
 
 async fn send(
@@ -113,10 +124,32 @@ enum Control {
     Closed,
 }
 
-/// Reads the client's messages until it closes.
-fn reader(mut stream: futures_util::stream::SplitStream<WebSocket>) -> mpsc::Receiver<Control> {
+/// The client's messages, read by a task of their own until it closes; the task ends
+/// with the socket (it holds the read half, which would keep the connection open).
+struct Reader {
+    rx: mpsc::Receiver<Control>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Reader {
+    async fn recv(&mut self) -> Option<Control> {
+        self.rx.recv().await
+    }
+
+    fn try_recv(&mut self) -> Result<Control, mpsc::error::TryRecvError> {
+        self.rx.try_recv()
+    }
+}
+
+impl Drop for Reader {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
+fn reader(mut stream: futures_util::stream::SplitStream<WebSocket>) -> Reader {
     let (tx, rx) = mpsc::channel(8);
-    tokio::spawn(async move {
+    let task = tokio::spawn(async move {
         while let Some(msg) = stream.next().await {
             let c = match msg {
                 Ok(Message::Text(t)) => parse_control(&t),
@@ -129,7 +162,7 @@ fn reader(mut stream: futures_util::stream::SplitStream<WebSocket>) -> mpsc::Rec
         }
         let _ = tx.send(Control::Closed).await;
     });
-    rx
+    Reader { rx, task }
 }
 
 fn check_speed(v: f64) -> Result<f64, String> {
@@ -186,7 +219,7 @@ pub async fn run_ws(
     Path(id): Path<String>,
     p: Params,
     headers: HeaderMap,
-    ws: WebSocketUpgrade,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> ApiResult<Response> {
     let id = parse_id(&id)?;
     check_origin(&st, &headers)?;
@@ -194,7 +227,7 @@ pub async fn run_ws(
     let since = p.int("since", -1, i64::MAX, -1)?;
     get_run_or_404(&st, id).await?;
     let slot = take_slot(&st)?;
-    Ok(upgrade(ws).on_upgrade(move |socket| async move {
+    Ok(upgrade(ws)?.on_upgrade(move |socket| async move {
         let _slot = slot;
         run_socket(st, id, since, socket).await;
     }))
@@ -305,7 +338,7 @@ pub async fn live_ws(
     Path(id): Path<String>,
     p: Params,
     headers: HeaderMap,
-    ws: WebSocketUpgrade,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> ApiResult<Response> {
     let id = parse_id(&id)?;
     check_origin(&st, &headers)?;
@@ -330,7 +363,7 @@ pub async fn live_ws(
     })
     .to_string();
     let dt = f64::from(work.spec.game.world.dt);
-    Ok(upgrade(ws).on_upgrade(move |socket| async move {
+    Ok(upgrade(ws)?.on_upgrade(move |socket| async move {
         let _slot = slot;
         live_socket(st, id, hello, dt, speed, socket).await;
     }))

@@ -34,14 +34,16 @@ impl Store {
     pub async fn insert_batch(
         &self,
         tx: &mut Transaction<'static, Any>,
+        origin: &str,
         grid: &Grid,
         cells: i64,
     ) -> StoreResult<i64> {
         let sql = self.sql(
             "INSERT INTO batches (origin, grid, status, cells, created_at, updated_at) \
-             VALUES ('api', $1, 'queued', $2, {now}, {now}) RETURNING id",
+             VALUES ($1, $2, 'queued', $3, {now}, {now}) RETURNING id",
         );
         let row = sqlx::query(sql)
+            .bind(origin)
             .bind(serde_json::to_string(grid).expect("a grid serialises"))
             .bind(cells)
             .fetch_one(&mut **tx)
@@ -150,7 +152,7 @@ impl Store {
         batch: i64,
         scenario: &str,
         result: &ScenarioYardsticks,
-        job: i64,
+        job: Option<i64>,
     ) -> StoreResult<()> {
         sqlx::query(
             "INSERT INTO batch_yardsticks (batch_id, scenario, result, job_id) VALUES ($1, $2, $3, $4) \

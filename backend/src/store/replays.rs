@@ -101,6 +101,8 @@ impl Store {
         .bind(episode)
         .fetch_all(&mut **tx)
         .await?;
+        // Imported recordings have no source to be replaced by.
+        let old = if kind == "import" { Vec::new() } else { old };
         for r in old {
             let id: i64 = r.try_get("id")?;
             sqlx::query("DELETE FROM replay_blobs WHERE replay_id = $1")

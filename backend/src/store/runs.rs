@@ -585,9 +585,10 @@ pub struct EvalRow {
     /// Episodes trained when it was measured.
     pub episode: i64,
     pub win_rate: f64,
-    pub win_rate_std: f64,
+    /// Std over the evaluation's episodes (not in an imported evals.csv).
+    pub win_rate_std: Option<f64>,
     pub return_mean: f64,
-    pub return_std: f64,
+    pub return_std: Option<f64>,
     pub draw_rate: f64,
     pub loss_rate: f64,
 }

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Server benchmarks (docs/benchmarks.md, "Server"): REST latency under an open-loop
+# load of 1,000 requests/s, and the live WebSocket fanned out to 50 clients of 10
+# training runs. Run from the repository root; builds the release binary and the two
+# load examples first. Prints one JSON line per measurement.
+#   benches/server_load.sh [SECONDS_REST=20] [SECONDS_WS=60]
+set -euo pipefail
+REST_S=${1:-20}
+WS_S=${2:-60}
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/swarm-arena/target}"
+cargo build --release -q -p swarm --bin swarm --example load --example ws_fanout
+BIN=$CARGO_TARGET_DIR/release
+DATA=$(mktemp -d)
+trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$DATA"' EXIT
+
+start() { # start DATA_DIR WORKERS -> sets ADDR
+  "$BIN/swarm" serve --addr 127.0.0.1:0 --data "$1" --workers "$2" --json >"$1.out" 2>"$1.err" &
+  for _ in $(seq 100); do [ -s "$1.out" ] && break; sleep 0.1; done
+  ADDR=$(sed -E 's/.*"listening":"([^"]+)".*/\1/' "$1.out" | head -1)
+}
+
+# REST: 1,000 queued runs (no workers), then list and get.
+start "$DATA/rest" 0
+for seed in $(seq 0 999); do
+  curl -sf -o /dev/null -H 'content-type: application/json' \
+    -d "{\"method\":\"ours\",\"scenario\":\"v12\",\"episodes\":90,\"seed\":$seed}" "http://$ADDR/api/v1/runs"
+done
+"$BIN/examples/load" "http://$ADDR/api/v1/runs?limit=50" 1000 "$REST_S" 16
+"$BIN/examples/load" "http://$ADDR/api/v1/runs/500" 1000 "$REST_S" 16
+kill %1; wait %1 2>/dev/null || true
+
+# WebSockets: 10 runs training at once at V12 (fd_hmarl, the fastest learner, so
+# the cores are not the bottleneck), each watched by 5 clients at sim rate.
+start "$DATA/ws" 10
+IDS=""
+for seed in $(seq 0 9); do
+  id=$(curl -sf -H 'content-type: application/json' \
+    -d "{\"method\":\"fd_hmarl\",\"scenario\":\"v12\",\"episodes\":100000,\"seed\":$seed,\"replay_every\":0}" \
+    "http://$ADDR/api/v1/runs" | sed -E 's/^\{"id":([0-9]+).*/\1/')
+  IDS="$IDS${IDS:+,}$id"
+done
+sleep 5
+"$BIN/examples/ws_fanout" "$ADDR" "$IDS" 50 "$WS_S"
