@@ -384,16 +384,13 @@ mod tests {
     use std::collections::HashMap;
     use std::sync::{Arc, Mutex};
 
-    async fn store(name: &str) -> Store {
-        let dir = std::env::temp_dir().join(format!("swarm-queue-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Store::open(
-            &format!("sqlite://{}?mode=rwc", dir.join("q.db").display()),
-            0,
-        )
-        .await
-        .unwrap()
+    use crate::store::{test_store, Dialect};
+
+    /// SQLite, and PostgreSQL when `SWARM_TEST_PG` names a server.
+    async fn stores(name: &str) -> Vec<Store> {
+        let mut out = vec![test_store(name, Dialect::Sqlite).await.unwrap()];
+        out.extend(test_store(name, Dialect::Postgres).await);
+        out
     }
 
     async fn enqueue_n(s: &Store, n: usize) {
@@ -417,7 +414,12 @@ mod tests {
     /// ends `done` exactly once, and a stale token can never finish a job.
     #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
     async fn every_job_is_done_exactly_once_under_lost_leases() {
-        let s = store("once").await;
+        for s in stores("once").await {
+            done_once(s).await;
+        }
+    }
+
+    async fn done_once(s: Store) {
         enqueue_n(&s, 200).await;
         let finished: Arc<Mutex<HashMap<i64, usize>>> = Arc::default();
         let stale_refused = Arc::new(std::sync::atomic::AtomicUsize::new(0));
@@ -482,7 +484,12 @@ mod tests {
 
     #[tokio::test]
     async fn a_stop_request_reaches_the_holder_at_its_next_heartbeat() {
-        let s = store("stop").await;
+        for s in stores("stop").await {
+            stop_reaches(s).await;
+        }
+    }
+
+    async fn stop_reaches(s: Store) {
         enqueue_n(&s, 1).await;
         let job = s
             .claim("w", 10_000, "compute", Scope::default())
@@ -515,14 +522,17 @@ mod tests {
 
     #[tokio::test]
     async fn a_newer_schema_is_refused() {
-        let s = store("newer").await;
-        sqlx::query("INSERT INTO _swarm_migrations (version, description, success, checksum, execution_time) VALUES (99, 'future', TRUE, X'00', 0)")
-            .execute(&s.pool)
-            .await
-            .unwrap();
-        let dir = std::env::temp_dir().join(format!("swarm-queue-newer-{}", std::process::id()));
+        let s = test_store("newer", Dialect::Sqlite).await.unwrap();
+        sqlx::query(
+            "INSERT INTO _swarm_migrations (version, description, success, checksum, execution_time) \
+             VALUES (99, 'future', TRUE, X'00', 0)",
+        )
+        .execute(&s.pool)
+        .await
+        .unwrap();
+        let dir = std::env::temp_dir().join(format!("swarm-store-newer-{}", std::process::id()));
         let err = Store::open(
-            &format!("sqlite://{}?mode=rwc", dir.join("q.db").display()),
+            &format!("sqlite://{}?mode=rwc", dir.join("t.db").display()),
             0,
         )
         .await

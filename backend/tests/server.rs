@@ -1340,3 +1340,253 @@ async fn the_openapi_document_lists_every_route() {
         );
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stop_resume_and_a_graceful_shutdown_keep_the_run_exact() {
+    const NAME: &str = "stop";
+    let dir = tmp(NAME);
+    let data = dir.join("data");
+    let db = test_db(NAME).await;
+    let mut s = Server::start(&data, &db);
+    let c = reqwest::Client::new();
+    let mut sets: Vec<&str> = FAST.to_vec();
+    sets.push("train.checkpoint_every=3");
+    let (_, run) = post(
+        &c,
+        &s.url("/api/v1/runs"),
+        json!({"method": "ours", "scenario": "v4", "episodes": 12, "seed": 0, "overrides": sets}),
+    )
+    .await;
+    let id = run["id"].as_i64().unwrap();
+    wait_run(&c, &s, id, 120, |r| {
+        r["episodes_done"].as_i64().unwrap_or(0) >= 2
+    })
+    .await;
+    // Stop: after the episode in progress, with a checkpoint.
+    let (code, r) = post(&c, &s.url(&format!("/api/v1/runs/{id}/stop")), json!({})).await;
+    assert_eq!(code, 202, "{r}");
+    let r = wait_run(&c, &s, id, 60, |r| r["status"] == "stopped").await;
+    assert_eq!(r["stop_reason"], "user");
+    assert_eq!(
+        r["checkpoint_episode"], r["episodes_done"],
+        "stopped with a checkpoint: {r}"
+    );
+    // Resume, with a changed learning rate refused by name only if not resumable.
+    let (code, r) = post(
+        &c,
+        &s.url(&format!("/api/v1/runs/{id}/resume")),
+        json!({"episodes": 12}),
+    )
+    .await;
+    assert_eq!(code, 202, "{r}");
+    wait_run(&c, &s, id, 120, |r| {
+        r["status"] == "running" && r["episodes_done"].as_i64().unwrap_or(0) >= 5
+    })
+    .await;
+    // SIGTERM: the job checkpoints and goes back to the queue; the server exits 0.
+    assert_eq!(s.terminate(), Some(0), "a clean shutdown exits 0");
+    let s = Server::start(&data, &db);
+    let r = wait_run(&c, &s, id, 120, |r| r["status"] == "finished").await;
+    assert_eq!(
+        r["attempts"], 0,
+        "a shutdown's release is not a lost lease: {r}"
+    );
+    let csv = c
+        .get(s.url(&format!("/api/v1/runs/{id}/metrics.csv")))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let cli = cli_metrics(&dir.join("cli"), 12, &sets);
+    assert_eq!(
+        without_seconds(&csv),
+        without_seconds(&cli),
+        "stop, resume and shutdown change nothing learned"
+    );
+    // A finished run resumes with more episodes.
+    let (code, r) = post(
+        &c,
+        &s.url(&format!("/api/v1/runs/{id}/resume")),
+        json!({"episodes": 14, "overrides": ["train.lr=0.0001"]}),
+    )
+    .await;
+    assert_eq!(code, 202, "{r}");
+    let r = wait_run(&c, &s, id, 120, |r| {
+        r["status"] == "finished" && r["episodes_done"] == 14
+    })
+    .await;
+    assert_eq!(r["episodes"], 14);
+    let config = c
+        .get(s.url(&format!("/api/v1/runs/{id}/config")))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        config.contains("# changed on resume at episode 12: train.lr"),
+        "{config}"
+    );
+    // Delete: rows and files gone.
+    let r = c
+        .delete(s.url(&format!("/api/v1/runs/{id}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
+    let (code, _) = get(&c, &s.url(&format!("/api/v1/runs/{id}"))).await;
+    assert_eq!(code, 404);
+    assert!(
+        !data.join("runs").join(id.to_string()).exists(),
+        "its folder is removed"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn terminal_runs_and_folders_show_in_the_store() {
+    const NAME: &str = "cli";
+    let dir = tmp(NAME);
+    let data = dir.join("data");
+    let db = test_db(NAME).await;
+    let db_arg: Vec<String> = if db.is_empty() {
+        vec!["--db".into(), "default".into()]
+    } else {
+        db.clone()
+    };
+    let swarm = |args: &[String]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_swarm"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "swarm {args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let strs = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    // swarm train --db: a run of the store, trained in the terminal.
+    let mut a = strs(&[
+        "train",
+        "--method",
+        "ours",
+        "--scenario",
+        "v4",
+        "--episodes",
+        "3",
+        "--seed",
+        "0",
+        "--json",
+        "--data",
+    ]);
+    a.push(data.display().to_string());
+    a.extend(db_arg.clone());
+    a.extend(
+        FAST.iter()
+            .flat_map(|s| ["--set".to_string(), s.to_string()]),
+    );
+    let out = swarm(&a);
+    assert!(
+        out.lines()
+            .any(|l| l.contains("\"summary\"") && l.contains("\"finished\"")),
+        "{out}"
+    );
+    // A run folder and an experiment folder written without a store, imported twice.
+    let mut t = strs(&[
+        "train",
+        "--method",
+        "fd_hmarl",
+        "--scenario",
+        "v4",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+    ]);
+    t.push(dir.join("folder").display().to_string());
+    swarm(&t);
+    let mut e = strs(&[
+        "experiment",
+        "--methods",
+        "smarl",
+        "--scenarios",
+        "v4",
+        "--seeds",
+        "2",
+        "--episodes",
+        "1",
+        "--eval-episodes",
+        "2",
+        "--eval-batches",
+        "1",
+        "--bound-tries",
+        "0",
+        "--out",
+    ]);
+    e.push(dir.join("grid").display().to_string());
+    swarm(&e);
+    for _ in 0..2 {
+        let mut i = strs(&["import", "--json", "--data"]);
+        i.push(data.display().to_string());
+        i.extend(db.clone());
+        i.push(dir.join("folder").display().to_string());
+        i.push(dir.join("grid").display().to_string());
+        swarm(&i);
+    }
+    let s = Server::start(&data, &args(&db, &["--workers", "0"]));
+    let c = reqwest::Client::new();
+    let (_, runs) = get(&c, &s.url("/api/v1/runs?sort=created_at")).await;
+    assert_eq!(
+        runs["total"], 4,
+        "one cli run, one imported run, two imported cells (once each): {runs}"
+    );
+    let items = runs["items"].as_array().unwrap();
+    assert_eq!(items[0]["origin"], "cli");
+    assert_eq!(items[0]["status"], "finished");
+    assert_eq!(items[0]["episodes_done"], 3);
+    let folder = items.iter().find(|r| r["method"] == "fd_hmarl").unwrap();
+    assert_eq!(
+        (
+            folder["origin"].as_str(),
+            folder["status"].as_str(),
+            folder["episodes_done"].as_i64()
+        ),
+        (Some("import"), Some("finished"), Some(2))
+    );
+    let csv = c
+        .get(s.url(&format!("/api/v1/runs/{}/metrics.csv", folder["id"])))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert_eq!(
+        csv,
+        std::fs::read_to_string(dir.join("folder/metrics.csv")).unwrap(),
+        "the folder's rows, byte for byte"
+    );
+    let (_, batches) = get(&c, &s.url("/api/v1/batches")).await;
+    assert_eq!(batches["total"], 1, "{batches}");
+    let b = &batches["items"][0];
+    assert_eq!(b["status"], "finished", "{b}");
+    let (_, report) = get(&c, &s.url(&format!("/api/v1/batches/{}/report", b["id"]))).await;
+    let table = c
+        .get(s.url(&format!("/api/v1/batches/{}/report/table2.csv", b["id"])))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert_eq!(
+        table,
+        std::fs::read_to_string(dir.join("grid/table2.csv")).unwrap(),
+        "the imported batch reports the folder's table: {report}"
+    );
+}

@@ -191,9 +191,102 @@ pub fn json_opt<T: serde::de::DeserializeOwned>(
     .transpose()
 }
 
+/// A fresh store for a test: SQLite in a temporary folder, or a fresh database on the
+/// PostgreSQL server that `SWARM_TEST_PG` names (`postgres://USER@HOST:PORT/DB`).
+#[cfg(test)]
+pub async fn test_store(name: &str, engine: Dialect) -> Option<Store> {
+    match engine {
+        Dialect::Sqlite => {
+            let dir =
+                std::env::temp_dir().join(format!("swarm-store-{name}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            Some(
+                Store::open(
+                    &format!("sqlite://{}?mode=rwc", dir.join("t.db").display()),
+                    0,
+                )
+                .await
+                .unwrap(),
+            )
+        }
+        Dialect::Postgres => {
+            let base = std::env::var("SWARM_TEST_PG").ok()?;
+            sqlx::any::install_default_drivers();
+            let db = format!("swarm_unit_{name}_{}", std::process::id());
+            let mut conn = <sqlx::AnyConnection as sqlx::Connection>::connect(&base)
+                .await
+                .unwrap();
+            conn.execute(AssertSqlSafe(format!("DROP DATABASE IF EXISTS {db}")))
+                .await
+                .unwrap();
+            conn.execute(AssertSqlSafe(format!("CREATE DATABASE {db}")))
+                .await
+                .unwrap();
+            let (server, _) = base.rsplit_once('/').unwrap();
+            Some(Store::open(&format!("{server}/{db}"), 4).await.unwrap())
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The catalog of a store: (table, column, type, not null) in a form both engines
+    /// share, sorted.
+    async fn catalog(s: &Store) -> Vec<String> {
+        let sql = match s.dialect {
+            Dialect::Sqlite => "SELECT m.name AS t, p.name AS c, p.type AS ty, p.\"notnull\" AS nn, p.pk AS pk \
+                FROM sqlite_master m JOIN pragma_table_info(m.name) p WHERE m.type = 'table' \
+                AND m.name NOT LIKE 'sqlite_%' AND m.name <> '_swarm_migrations'",
+            Dialect::Postgres => "SELECT c.table_name::TEXT AS t, c.column_name::TEXT AS c, c.data_type::TEXT AS ty, \
+                CASE WHEN c.is_nullable = 'NO' THEN 1 ELSE 0 END AS nn, 0 AS pk FROM information_schema.columns c \
+                WHERE c.table_schema = 'public' AND c.table_name <> '_swarm_migrations'",
+        };
+        let rows = sqlx::query(sql).fetch_all(&s.pool).await.unwrap();
+        let mut out: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                let ty: String = r.try_get("ty").unwrap();
+                let ty = match ty.to_lowercase().as_str() {
+                    "integer" | "bigint" => "int",
+                    "double precision" | "real" => "float",
+                    "text" => "text",
+                    "blob" | "bytea" => "bytes",
+                    other => panic!("a column type both engines do not share: {other}"),
+                };
+                // SQLite reports a primary-key INTEGER as nullable; it is not.
+                let pk: i64 = r.try_get::<i64, _>("pk").unwrap_or(0);
+                let nn: i64 = r.try_get::<i64, _>("nn").unwrap();
+                let t: String = r.try_get("t").unwrap();
+                let c: String = r.try_get("c").unwrap();
+                format!(
+                    "{t}.{c} {ty} {}",
+                    if nn == 1 || pk > 0 {
+                        "not null"
+                    } else {
+                        "null"
+                    }
+                )
+            })
+            .collect();
+        out.sort();
+        out
+    }
+
+    /// The migrations give both engines the same tables, columns, types and nullability.
+    #[tokio::test]
+    async fn both_engines_get_the_same_schema() {
+        let lite = test_store("catalog", Dialect::Sqlite).await.unwrap();
+        let c = catalog(&lite).await;
+        assert!(c.iter().any(|l| l == "runs.status text not null"), "{c:?}");
+        let Some(pg) = test_store("catalog", Dialect::Postgres).await else {
+            eprintln!("SWARM_TEST_PG not set: the PostgreSQL catalog is not compared");
+            return;
+        };
+        assert_eq!(catalog(&pg).await, c);
+    }
 
     #[test]
     fn redact_hides_only_the_password() {
