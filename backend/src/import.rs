@@ -328,7 +328,7 @@ async fn import_run(
             ckpt.display().to_string()
         };
         store
-            .put_checkpoint(&mut tx, id, done as i64, "resume", &path, 0, 0)
+            .put_checkpoint(&mut tx, id, done as i64, &path, 0, 0)
             .await
             .map_err(runtime)?;
     }

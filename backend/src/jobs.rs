@@ -118,7 +118,7 @@ fn save_checkpoint(
     let bytes = dir_bytes(&dir);
     let mut old = Vec::new();
     let ok = fenced!(ctx, job, store, tx => {
-        old = store.put_checkpoint(&mut tx, run, episode, "resume", &rel, bytes, job.token).await?;
+        old = store.put_checkpoint(&mut tx, run, episode, &rel, bytes, job.token).await?;
     })?;
     if ok {
         // Only folders of the data dir: an imported run's checkpoint is the user's.

@@ -452,7 +452,7 @@ mod tests {
                     k += 1;
                     // Every 7th holder stalls past its lease: the job goes back, and this
                     // holder's late finish must be refused.
-                    if (k + w) % 7 == 0 {
+                    if (k + w).is_multiple_of(7) {
                         tokio::time::sleep(std::time::Duration::from_millis(300)).await;
                         let _ = s.reap().await.unwrap();
                     }

@@ -631,6 +631,17 @@ async fn a_client_that_never_reads_does_not_grow_the_server() {
     let _ = normal.close(None).await;
 }
 
+/// (method, path, content type, body) -> (status, code, field).
+type BadRequest = (
+    &'static str,
+    String,
+    Option<&'static str>,
+    String,
+    u16,
+    &'static str,
+    Option<&'static str>,
+);
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_requests_get_their_4xx_and_code() {
     const NAME: &str = "bad";
@@ -698,7 +709,7 @@ async fn bad_requests_get_their_4xx_and_code() {
         .collect();
     let j = "application/json";
     // (method, path, content type, body, status, code, field)
-    let table: Vec<(&str, String, Option<&str>, String, u16, &str, Option<&str>)> = vec![
+    let table: Vec<BadRequest> = vec![
         (
             "POST",
             "/api/v1/runs".into(),

@@ -484,18 +484,18 @@ impl Store {
             .collect()
     }
 
-    /// Records a checkpoint and drops the older ones of its kind; returns their paths
+    /// Records a run's resume checkpoint and drops the older ones; returns their paths
     /// (to remove from disk once this commits).
     pub async fn put_checkpoint(
         &self,
         tx: &mut Transaction<'static, Any>,
         run: i64,
         episode: i64,
-        kind: &str,
         path: &str,
         bytes: i64,
         token: i64,
     ) -> StoreResult<Vec<String>> {
+        let kind = "resume";
         let old = sqlx::query(
             "SELECT path FROM checkpoints WHERE run_id = $1 AND kind = $2 AND episode <> $3",
         )
@@ -528,13 +528,11 @@ impl Store {
             .bind(token)
             .execute(&mut **tx)
             .await?;
-        if kind == "resume" {
-            sqlx::query("UPDATE runs SET checkpoint_episode = $2 WHERE id = $1")
-                .bind(run)
-                .bind(episode)
-                .execute(&mut **tx)
-                .await?;
-        }
+        sqlx::query("UPDATE runs SET checkpoint_episode = $2 WHERE id = $1")
+            .bind(run)
+            .bind(episode)
+            .execute(&mut **tx)
+            .await?;
         Ok(old)
     }
 
