@@ -507,7 +507,15 @@ async fn import_recordings(store: &Store, dir: &Path) -> Result<serde_json::Valu
             .unwrap_or(k as i64);
         ids.push(
             store
-                .put_replay(&mut tx, "import", None, None, episode, &rec, &data, raw)
+                .put_replay(
+                    &mut tx,
+                    "import",
+                    Default::default(),
+                    episode,
+                    &rec,
+                    &data,
+                    raw,
+                )
                 .await
                 .map_err(runtime)?,
         );

@@ -5,7 +5,7 @@
 //! lease stops without writing.
 
 use crate::queue::Claimed;
-use crate::store::replays::compress;
+use crate::store::replays::{compress, ReplayOf};
 use crate::store::{Store, StoreError};
 use crate::worker::{Ctx, Flag, JobControl};
 use std::path::{Path, PathBuf};
@@ -55,6 +55,7 @@ pub fn run(ctx: &Ctx, job: Claimed, control: &JobControl) {
         "train" => train(ctx, &job, control),
         "yardsticks" => yardsticks(ctx, &job),
         "eval" => adhoc_eval(ctx, &job),
+        "battle" => battle(ctx, &job, control),
         other => Err(JobError::Other(format!("unknown job kind `{other}`"))),
     };
     if let Err(e) = result {
@@ -67,6 +68,9 @@ pub fn run(ctx: &Ctx, job: Claimed, control: &JobControl) {
             store.end_lease(&mut tx, job.id, job.token, "failed", Some(&message)).await?;
             if let Some(run) = job.run_id {
                 store.set_run_status(&mut tx, run, "failed", None, Some(&message)).await?;
+            }
+            if let Some(b) = job.battle_id {
+                store.set_battle(&mut tx, b, "failed", None, Some(&message)).await?;
             }
         });
         if let (Some(e), Ok(true)) = (job.evaluation_id, &failed) {
@@ -190,7 +194,7 @@ fn train(ctx: &Ctx, job: &Claimed, control: &JobControl) -> Result<(), JobError>
         let ok = fenced!(ctx, job, store, tx => {
             store.put_episode(&mut tx, run, &m, steps, seconds).await?;
             if let Some((rec, (data, raw))) = &blob {
-                store.put_replay(&mut tx, "train", Some(run), None, e as i64, rec, data, *raw).await?;
+                store.put_replay(&mut tx, "train", ReplayOf { run: Some(run), ..Default::default() }, e as i64, rec, data, *raw).await?;
             }
         })?;
         if !ok {
@@ -227,7 +231,7 @@ fn train(ctx: &Ctx, job: &Claimed, control: &JobControl) -> Result<(), JobError>
         if let Some((id, report, replays)) = &eval {
             store.finish_evaluation(&mut tx, *id, report, Some(episodes), Some(job.id)).await?;
             for (k, rec, data, raw) in replays {
-                store.put_replay(&mut tx, "eval", Some(run), Some(*id), *k as i64, rec, data, *raw).await?;
+                store.put_replay(&mut tx, "eval", ReplayOf { run: Some(run), evaluation: Some(*id), battle: None }, *k as i64, rec, data, *raw).await?;
             }
         }
         store.end_lease(&mut tx, job.id, job.token, "done", None).await?;
@@ -398,9 +402,126 @@ fn adhoc_eval(ctx: &Ctx, job: &Claimed) -> Result<(), JobError> {
     fenced!(ctx, job, store, tx => {
         store.finish_evaluation(&mut tx, id, &report, episode, Some(job.id)).await?;
         for (k, rec, data, raw) in &replays {
-            store.put_replay(&mut tx, "eval", e.run_id, Some(id), *k as i64, rec, data, *raw).await?;
+            store.put_replay(&mut tx, "eval", ReplayOf { run: e.run_id, evaluation: Some(id), battle: None }, *k as i64, rec, data, *raw).await?;
         }
         store.end_lease(&mut tx, job.id, job.token, "done", None).await?;
+    })?;
+    Ok(())
+}
+
+/// Who plays blue in a battle.
+enum Blue {
+    Expert,
+    Yardstick(Yardstick),
+    Policy(Box<swarm_learn::policy::Policy>),
+}
+
+/// A battle: its episodes played one after another (at sim rate when paced), each
+/// streamed to the live viewers and saved as a replay.
+fn battle(ctx: &Ctx, job: &Claimed, control: &JobControl) -> Result<(), JobError> {
+    use rand::SeedableRng;
+    let id = job
+        .battle_id
+        .ok_or_else(|| JobError::Other("a battle job without a battle".into()))?;
+    let b = ctx
+        .rt
+        .block_on(ctx.store.battle(id))?
+        .ok_or_else(|| JobError::Other(format!("battle {id} is gone")))?;
+    let (spec, blue) = match (b.blue.as_str(), b.run_id) {
+        ("run", Some(run)) => {
+            let (_, path) = ctx
+                .rt
+                .block_on(ctx.store.checkpoint(run, "resume"))?
+                .ok_or_else(|| JobError::Other(format!("run {run} has no checkpoint yet")))?;
+            let (spec, policy) =
+                checkpoint::load_policy(&ctx.data.join(path), &trainer::device("cpu")?)?;
+            (spec, Blue::Policy(Box::new(policy)))
+        }
+        ("expert", _) => (
+            swarm_learn::RunSpec::new("ours", &b.scenario, "paper", 0, &[])?,
+            Blue::Expert,
+        ),
+        (name, _) => (
+            swarm_learn::RunSpec::new("ours", &b.scenario, "paper", 0, &[])?,
+            Blue::Yardstick(Yardstick::parse(name).map_err(JobError::Other)?),
+        ),
+    };
+    let scenario = spec.scenario()?;
+    let mut env = spec.env_recording(&scenario, true)?;
+    let live = ctx.hub.source("battle", id);
+    let dt = f64::from(spec.game.world.dt);
+    for e in b.episodes_done as u64..b.episodes as u64 {
+        let flag = control.flag();
+        if flag != Flag::Go {
+            return end_battle(ctx, job, id, flag);
+        }
+        let seed = (b.seed as u64).wrapping_add(e);
+        let (rec, ret) = match &blue {
+            Blue::Expert => {
+                let (summary, rec) = swarm_sim::rollout::play_episode(
+                    &scenario,
+                    swarm_sim::rollout::BlueKind::Expert,
+                    e,
+                    seed,
+                    true,
+                )
+                .map_err(LearnError::from)?;
+                (rec, summary.ret)
+            }
+            Blue::Yardstick(y) => {
+                let ep = swarm_sim::yardstick::play_yardstick(&mut env, *y, seed)
+                    .map_err(LearnError::from)?;
+                (env.take_recording(), ep.ret)
+            }
+            Blue::Policy(p) => {
+                let mut acting = spec.acting(0.0, false);
+                acting.explain = true;
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+                let (r, _) = swarm_learn::episode::play(&mut env, p, None, seed, acting, &mut rng)
+                    .map_err(LearnError::from)?;
+                (env.take_recording(), r.ret)
+            }
+        };
+        let rec = rec.ok_or_else(|| JobError::Other("the battle's env did not record".into()))?;
+        let started = std::time::Instant::now();
+        live.publish(crate::live::EpisodeFrames::new(e, "battle", ret, &rec));
+        let (data, raw) = compress(&rec);
+        let ok = fenced!(ctx, job, store, tx => {
+            let of = ReplayOf { battle: Some(id), ..Default::default() };
+            store.put_replay(&mut tx, "battle", of, e as i64, &rec, &data, raw).await?;
+            store.set_battle(&mut tx, id, "running", Some(e as i64 + 1), None).await?;
+        })?;
+        if !ok {
+            control.raise(Flag::LeaseLost);
+            return Ok(());
+        }
+        // Paced: the next episode starts when this one has played out at sim rate.
+        if b.pace {
+            let until = started + std::time::Duration::from_secs_f64(dt * rec.frames.len() as f64);
+            while std::time::Instant::now() < until && control.flag() == Flag::Go {
+                std::thread::sleep(
+                    std::time::Duration::from_millis(50)
+                        .min(until.saturating_duration_since(std::time::Instant::now())),
+                );
+            }
+        }
+    }
+    fenced!(ctx, job, store, tx => {
+        store.end_lease(&mut tx, job.id, job.token, "done", None).await?;
+        store.set_battle(&mut tx, id, "finished", None, None).await?;
+    })?;
+    Ok(())
+}
+
+fn end_battle(ctx: &Ctx, job: &Claimed, id: i64, flag: Flag) -> Result<(), JobError> {
+    let (state, status) = match flag {
+        Flag::LeaseLost => return Ok(()),
+        Flag::Shutdown => ("queued", "interrupted"),
+        _ => ("stopped", "stopped"),
+    };
+    fenced!(ctx, job, store, tx => {
+        store.end_lease(&mut tx, job.id, job.token, state, None).await?;
+        store.set_battle(&mut tx, id, status, None, None).await?;
     })?;
     Ok(())
 }

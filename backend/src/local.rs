@@ -5,10 +5,9 @@
 //! started from a terminal shows in the dashboard as it trains. SIGINT/SIGTERM
 //! checkpoints and gives the jobs back to the queue (the run `interrupted`).
 
-use crate::api::runs::insert_run_job_tx;
 use crate::error::CliError;
 use crate::live::Hub;
-use crate::queue::{NewJob, Scope};
+use crate::queue::Scope;
 use crate::store::Store;
 use crate::worker::{self, Ctx, Pool};
 use serde_json::json;
@@ -21,6 +20,16 @@ use tokio_util::sync::CancellationToken;
 
 fn runtime(e: impl std::fmt::Display) -> CliError {
     CliError::Runtime(e.to_string())
+}
+
+/// The runtime of a CLI command on a store: the pool's job threads do the work, so
+/// two async threads are plenty.
+fn tokio_runtime() -> Result<tokio::runtime::Runtime, CliError> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(runtime)
 }
 
 /// Opens the store of `--db` (or the default one in `data`).
@@ -61,7 +70,7 @@ fn start_pool(
         ttl_ms: 30_000,
         owner,
     });
-    let pool = Pool::new(ctx.clone(), slots, scope, cancel.clone());
+    let pool = Pool::new(ctx.clone(), slots, "compute", scope, cancel.clone());
     tokio::spawn(pool.clone().claim_loop());
     tokio::spawn(worker::reaper(ctx, Duration::from_secs(5), cancel.clone()));
     pool
@@ -111,18 +120,22 @@ pub fn train(
     data: &Path,
     json_lines: bool,
 ) -> Result<(), CliError> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .map_err(runtime)?;
-    rt.block_on(async {
+    tokio_runtime()?.block_on(async {
         let data = data.to_path_buf();
         let store = open(&db_url(db, &data), &data).await?;
         let mut tx = store.begin().await.map_err(runtime)?;
-        let id = insert_run_job_tx(&store, &mut tx, "cli", None, &spec, profile, overrides, None, None, 10, 0)
-            .await
-            .map_err(|e| CliError::Input(e.message))?;
+        let job = crate::submit::RunJob {
+            origin: "cli",
+            batch: None,
+            spec: &spec,
+            profile,
+            overrides,
+            final_eval: None,
+            budget: None,
+            replay_every: 10,
+            priority: 0,
+        };
+        let id = crate::submit::run(&store, &mut tx, &job).await.map_err(runtime)?;
         tx.commit().await.map_err(runtime)?;
         eprintln!("run {id} in the store {}; watch it in the dashboard", crate::store::redact(&db_url(db, &data)));
         let cancel = CancellationToken::new();
@@ -178,12 +191,7 @@ pub fn experiment(
     out: &Path,
     json_lines: bool,
 ) -> Result<(), CliError> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .map_err(runtime)?;
-    rt.block_on(async {
+    tokio_runtime()?.block_on(async {
         let data: PathBuf = data.to_path_buf();
         let store = open(&db_url(db, &data), &data).await?;
         grid.validate()?;
@@ -197,30 +205,7 @@ pub fn experiment(
         }
         let cells = grid.cells();
         let mut tx = store.begin().await.map_err(runtime)?;
-        let batch = store.insert_batch(&mut tx, "cli", &grid, cells.len() as i64).await.map_err(runtime)?;
-        for s in &grid.scenarios {
-            let job = NewJob {
-                kind: "yardsticks",
-                class: "compute",
-                run_id: None,
-                batch_id: Some(batch),
-                evaluation_id: None,
-                payload: json!({"scenario": s}).to_string(),
-                priority: 10,
-            };
-            store.enqueue(&mut tx, job).await.map_err(runtime)?;
-        }
-        for cell in &cells {
-            let mut spec = specs
-                .iter()
-                .find(|sp| sp.method == cell.method && sp.scenario == cell.scenario)
-                .expect("every method and scenario resolved")
-                .clone();
-            spec.seed = cell.seed;
-            insert_run_job_tx(&store, &mut tx, "batch", Some(batch), &spec, &grid.profile, &grid.overrides, Some(&grid.eval), None, 0, 0)
-                .await
-                .map_err(|e| CliError::Input(e.message))?;
-        }
+        let batch = crate::submit::grid(&store, &mut tx, "cli", &grid, &specs, 0).await.map_err(runtime)?;
         tx.commit().await.map_err(runtime)?;
         eprintln!("batch {batch} in the store {}: {} cells", crate::store::redact(&db_url(db, &data)), cells.len());
         let cancel = CancellationToken::new();

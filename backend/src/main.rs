@@ -18,6 +18,7 @@ mod queue;
 mod serve;
 mod sim;
 mod store;
+mod submit;
 mod train;
 mod worker;
 

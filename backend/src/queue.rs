@@ -25,6 +25,7 @@ pub struct Claimed {
     pub run_id: Option<i64>,
     pub batch_id: Option<i64>,
     pub evaluation_id: Option<i64>,
+    pub battle_id: Option<i64>,
     pub payload: String,
     /// The fencing token of this lease.
     pub token: i64,
@@ -37,6 +38,7 @@ pub struct NewJob<'a> {
     pub run_id: Option<i64>,
     pub batch_id: Option<i64>,
     pub evaluation_id: Option<i64>,
+    pub battle_id: Option<i64>,
     pub payload: String,
     pub priority: i64,
 }
@@ -56,6 +58,7 @@ pub struct Reaped {
     pub id: i64,
     pub run_id: Option<i64>,
     pub evaluation_id: Option<i64>,
+    pub battle_id: Option<i64>,
     pub state: String,
 }
 
@@ -66,8 +69,8 @@ impl Store {
         j: NewJob<'_>,
     ) -> StoreResult<i64> {
         let sql = self.sql(
-            "INSERT INTO jobs (kind, class, run_id, batch_id, evaluation_id, payload, state, priority, \
-             created_at, updated_at) VALUES ($1, $2, $3, $4, $5, $6, 'queued', $7, {now}, {now}) RETURNING id",
+            "INSERT INTO jobs (kind, class, run_id, batch_id, evaluation_id, battle_id, payload, state, priority, \
+             created_at, updated_at) VALUES ($1, $2, $3, $4, $5, $6, $7, 'queued', $8, {now}, {now}) RETURNING id",
         );
         let row = sqlx::query(sql)
             .bind(j.kind)
@@ -75,6 +78,7 @@ impl Store {
             .bind(j.run_id)
             .bind(j.batch_id)
             .bind(j.evaluation_id)
+            .bind(j.battle_id)
             .bind(j.payload)
             .bind(j.priority)
             .fetch_one(&mut **tx)
@@ -97,7 +101,7 @@ impl Store {
              lease_until = {{now}} + $2, heartbeat_at = {{now}}, updated_at = {{now}}, stop_requested = NULL \
              WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND class = $3 AND ($4 = 0 OR batch_id = $4) AND ($5 = 0 OR run_id = $5) \
              ORDER BY priority DESC, id LIMIT 1{}) \
-             RETURNING id, kind, run_id, batch_id, evaluation_id, payload, lease_token",
+             RETURNING id, kind, run_id, batch_id, evaluation_id, battle_id, payload, lease_token",
             self.dialect.skip_locked()
         ));
         let row = sqlx::query(sql)
@@ -118,6 +122,7 @@ impl Store {
             run_id: row.try_get("run_id")?,
             batch_id: row.try_get("batch_id")?,
             evaluation_id: row.try_get("evaluation_id")?,
+            battle_id: row.try_get("battle_id")?,
             payload: row.try_get("payload")?,
             token: row.try_get("lease_token")?,
         };
@@ -130,6 +135,9 @@ impl Store {
                 .bind(e)
                 .execute(&mut *tx)
                 .await?;
+        }
+        if let Some(b) = job.battle_id {
+            self.set_battle(&mut tx, b, "running", None, None).await?;
         }
         tx.commit().await?;
         Ok(Some(job))
@@ -225,7 +233,7 @@ impl Store {
              WHEN auto_retry = 1 THEN 'failed' ELSE 'stopped' END, attempts = attempts + 1, \
              error = 'lease of ' || COALESCE(lease_owner, '?') || ' expired', lease_owner = NULL, \
              lease_until = NULL, updated_at = {{now}} WHERE state = 'leased' AND {cond} \
-             RETURNING id, run_id, evaluation_id, state"
+             RETURNING id, run_id, evaluation_id, battle_id, state"
         ));
         let mut q = sqlx::query(sql);
         for b in binds {
@@ -238,8 +246,17 @@ impl Store {
                 id: r.try_get("id")?,
                 run_id: r.try_get("run_id")?,
                 evaluation_id: r.try_get("evaluation_id")?,
+                battle_id: r.try_get("battle_id")?,
                 state: r.try_get("state")?,
             };
+            if let Some(b) = job.battle_id {
+                let status = if job.state == "queued" {
+                    "interrupted"
+                } else {
+                    "failed"
+                };
+                self.set_battle(&mut tx, b, status, None, None).await?;
+            }
             if let Some(run) = job.run_id {
                 let (status, reason) = match job.state.as_str() {
                     "queued" => ("interrupted", Some("lease expired")),
@@ -402,6 +419,7 @@ mod tests {
                 run_id: None,
                 batch_id: None,
                 evaluation_id: None,
+                battle_id: None,
                 payload: i.to_string(),
                 priority: 0,
             };

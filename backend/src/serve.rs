@@ -45,6 +45,9 @@ pub struct ServeArgs {
     /// Seconds to wait for running jobs to checkpoint on shutdown.
     #[arg(long, default_value_t = 120.0, value_parser = seconds(0.0, 86400.0))]
     pub shutdown_timeout: f64,
+    /// Battle slots: paced battles played at once (they mostly sleep between frames).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(0..=1024))]
+    pub battle_slots: u64,
     /// WebSocket clients at most.
     #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     pub max_ws: u64,
@@ -214,15 +217,18 @@ async fn serve(
         ttl_ms: (args.lease_ttl * 1000.0) as i64,
         owner: owner.clone(),
     });
-    let pool = (slots > 0).then(|| {
+    let scope = crate::queue::Scope::default();
+    let pool = (slots > 0).then(|| Pool::new(ctx.clone(), slots, "compute", scope, cancel.clone()));
+    let battles = (args.battle_slots > 0).then(|| {
         Pool::new(
             ctx.clone(),
-            slots,
-            crate::queue::Scope::default(),
+            args.battle_slots as usize,
+            "battle",
+            scope,
             cancel.clone(),
         )
     });
-    if let Some(p) = &pool {
+    for p in pool.iter().chain(&battles) {
         tokio::spawn(p.clone().claim_loop());
     }
     let reap_every = Duration::from_secs_f64((args.lease_ttl / 3.0).clamp(0.1, 5.0));
@@ -230,6 +236,7 @@ async fn serve(
     let state = AppState {
         store: store.clone(),
         pool: pool.clone(),
+        battles: battles.clone(),
         slots,
         hub: ctx.hub.clone(),
         events,
@@ -274,9 +281,9 @@ async fn serve(
     let server = axum::serve(listener, app).with_graceful_shutdown(signal);
     let served = tokio::spawn(async move { server.await });
     cancel.cancelled().await;
-    if let Some(p) = &pool {
-        p.shutdown(Duration::from_secs_f64(args.shutdown_timeout))
-            .await;
+    let timeout = Duration::from_secs_f64(args.shutdown_timeout);
+    for p in pool.iter().chain(&battles) {
+        p.shutdown(timeout).await;
     }
     let _ = store.remove_worker(&owner).await;
     match tokio::time::timeout(Duration::from_secs(10), served).await {

@@ -77,6 +77,8 @@ impl Ctx {
 pub struct Pool {
     pub ctx: Arc<Ctx>,
     pub slots: usize,
+    /// `compute` (one core a job) or `battle` (paced, mostly sleeping).
+    pub class: &'static str,
     pub scope: Scope,
     running: Mutex<HashMap<i64, Arc<JobControl>>>,
     threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
@@ -86,10 +88,17 @@ pub struct Pool {
 }
 
 impl Pool {
-    pub fn new(ctx: Arc<Ctx>, slots: usize, scope: Scope, cancel: CancellationToken) -> Arc<Pool> {
+    pub fn new(
+        ctx: Arc<Ctx>,
+        slots: usize,
+        class: &'static str,
+        scope: Scope,
+        cancel: CancellationToken,
+    ) -> Arc<Pool> {
         Arc::new(Pool {
             ctx,
             slots,
+            class,
             scope,
             running: Mutex::new(HashMap::new()),
             threads: Mutex::new(Vec::new()),
@@ -123,7 +132,7 @@ impl Pool {
                 match self
                     .ctx
                     .store
-                    .claim(&self.ctx.owner, self.ctx.ttl_ms, "compute", self.scope)
+                    .claim(&self.ctx.owner, self.ctx.ttl_ms, self.class, self.scope)
                     .await
                 {
                     Ok(Some(job)) => self.start(job),

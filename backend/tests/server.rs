@@ -146,15 +146,26 @@ async fn wait_run(
     secs: u64,
     done: impl Fn(&Value) -> bool,
 ) -> Value {
+    wait_for(c, s, &format!("/api/v1/runs/{id}"), secs, done).await
+}
+
+/// Polls `path` until `done(object)` or the deadline.
+async fn wait_for(
+    c: &reqwest::Client,
+    s: &Server,
+    path: &str,
+    secs: u64,
+    done: impl Fn(&Value) -> bool,
+) -> Value {
     let deadline = Instant::now() + Duration::from_secs(secs);
     loop {
-        let (_, run) = get(c, &s.url(&format!("/api/v1/runs/{id}"))).await;
-        if done(&run) {
-            return run;
+        let (_, v) = get(c, &s.url(path)).await;
+        if done(&v) {
+            return v;
         }
         assert!(
             Instant::now() < deadline,
-            "run {id} did not get there in {secs} s: {run}"
+            "{path} did not get there in {secs} s: {v}"
         );
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
@@ -539,17 +550,16 @@ async fn a_client_that_never_reads_does_not_grow_the_server() {
     let dir = tmp(NAME);
     let s = Server::start(&dir.join("data"), &test_db(NAME).await);
     let c = reqwest::Client::new();
-    // A fast learner at V12: one recorded episode (300 frames of 24 robots) a second or so.
-    let (code, run) = post(
+    // An unpaced V12 expert battle: a recorded episode (300 frames of 24 robots) every
+    // few tens of milliseconds, far more than any client reads.
+    let (code, b) = post(
         &c,
-        &s.url("/api/v1/runs"),
-        // A small replay buffer: training itself must not grow the process either.
-        json!({"method": "fd_hmarl", "scenario": "v12", "episodes": 100000, "seed": 0, "replay_every": 0,
-               "overrides": ["train.updates_per_episode=1", "train.batch=4", "train.buffer_episodes=4", "train.eval_every=0"]}),
+        &s.url("/api/v1/battles"),
+        json!({"scenario": "v12", "blue": "expert", "seed": 0, "episodes": 100000, "pace": false}),
     )
     .await;
-    assert_eq!(code, 201, "{run}");
-    let id = run["id"].as_i64().unwrap();
+    assert_eq!(code, 201, "{b}");
+    let id = b["id"].as_i64().unwrap();
     // The stuck client: a handshake with a small receive buffer, then never a read.
     let stuck = {
         let sock = tokio::net::TcpSocket::new_v4().unwrap();
@@ -557,7 +567,7 @@ async fn a_client_that_never_reads_does_not_grow_the_server() {
         let mut stream = sock.connect(s.addr.parse().unwrap()).await.unwrap();
         use tokio::io::AsyncWriteExt;
         let req = format!(
-            "GET /ws/runs/{id}/live?speed=0 HTTP/1.1\r\nHost: {}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+            "GET /ws/battles/{id}/live?speed=0 HTTP/1.1\r\nHost: {}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
              Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
             s.addr
         );
@@ -565,7 +575,7 @@ async fn a_client_that_never_reads_does_not_grow_the_server() {
         stream
     };
     let (mut normal, _) =
-        tokio_tungstenite::connect_async(s.ws(&format!("/ws/runs/{id}/live?speed=0")))
+        tokio_tungstenite::connect_async(s.ws(&format!("/ws/battles/{id}/live?speed=0")))
             .await
             .unwrap();
     let pid = s.pid();
@@ -1121,6 +1131,42 @@ async fn bad_requests_get_their_4xx_and_code() {
             Some("name"),
         ),
         (
+            "POST",
+            "/api/v1/battles".into(),
+            Some(j),
+            json!({"scenario": "v4", "blue": "nope", "seed": 0, "episodes": 1}).to_string(),
+            422,
+            "unknown_value",
+            Some("blue"),
+        ),
+        (
+            "POST",
+            "/api/v1/battles".into(),
+            Some(j),
+            json!({"blue": {"run": 999999}, "seed": 0, "episodes": 1}).to_string(),
+            422,
+            "unknown_id",
+            Some("blue.run"),
+        ),
+        (
+            "POST",
+            "/api/v1/battles".into(),
+            Some(j),
+            json!({"scenario": "v4", "blue": "expert", "seed": 0, "episodes": 0}).to_string(),
+            422,
+            "out_of_range",
+            Some("episodes"),
+        ),
+        (
+            "GET",
+            "/ws/battles/999999/live".into(),
+            None,
+            String::new(),
+            404,
+            "not_found",
+            Some("id"),
+        ),
+        (
             "GET",
             "/ws/runs/999999/live".into(),
             None,
@@ -1324,6 +1370,11 @@ async fn the_openapi_document_lists_every_route() {
         "GET /api/v1/health",
         "GET /api/v1/openapi.json",
         "GET /ws/runs/{id}",
+        "POST /api/v1/battles",
+        "GET /api/v1/battles",
+        "GET /api/v1/battles/{id}",
+        "POST /api/v1/battles/{id}/stop",
+        "GET /ws/battles/{id}/live",
         "GET /ws/runs/{id}/live",
     ]
     .iter()
@@ -1599,5 +1650,84 @@ async fn terminal_runs_and_folders_show_in_the_store() {
         table,
         std::fs::read_to_string(dir.join("grid/table2.csv")).unwrap(),
         "the imported batch reports the folder's table: {report}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_battle_plays_live_and_is_saved() {
+    const NAME: &str = "battle_live";
+    let dir = tmp(NAME);
+    let s = Server::start(&dir.join("data"), &test_db(NAME).await);
+    let c = reqwest::Client::new();
+    // A short run, so that a learned policy can fight too.
+    let (_, run) = post(
+        &c,
+        &s.url("/api/v1/runs"),
+        json!({"method": "ours", "scenario": "v4", "episodes": 2, "seed": 0, "overrides": FAST}),
+    )
+    .await;
+    let run = run["id"].as_i64().unwrap();
+    wait_run(&c, &s, run, 120, |r| r["status"] == "finished").await;
+    let (code, b) = post(
+        &c,
+        &s.url("/api/v1/battles"),
+        json!({"blue": {"run": run}, "seed": 7, "episodes": 1, "pace": true}),
+    )
+    .await;
+    assert_eq!(code, 201, "{b}");
+    let id = b["id"].as_i64().unwrap();
+    let (mut ws, _) =
+        tokio_tungstenite::connect_async(s.ws(&format!("/ws/battles/{id}/live?speed=16")))
+            .await
+            .unwrap();
+    let (mut hello, mut frames, mut decisions, mut ends) = (None, 0, 0, 0);
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while let Ok(Some(Ok(msg))) = tokio::time::timeout_at(deadline.into(), ws.next()).await {
+        let Message::Text(t) = msg else { continue };
+        let v: Value = serde_json::from_str(&t).unwrap();
+        match v["type"].as_str().unwrap() {
+            "hello" => hello = Some(v),
+            "frame" => {
+                frames += 1;
+                for d in v["decisions"].as_array().into_iter().flatten() {
+                    decisions += 1;
+                    assert_eq!(
+                        d["q"].as_array().unwrap().len(),
+                        4,
+                        "a Q-value per macro-action: {d}"
+                    );
+                    let att = &d["attention"];
+                    let total: f64 = att["memory"].as_f64().unwrap()
+                        + att["robots"]
+                            .as_array()
+                            .unwrap()
+                            .iter()
+                            .map(|r| r[1].as_f64().unwrap())
+                            .sum::<f64>();
+                    assert!((total - 1.0).abs() < 1e-3, "attention sums to 1: {att}");
+                }
+            }
+            "episode_end" => ends += 1,
+            "closed" => break,
+            _ => {}
+        }
+    }
+    let hello = hello.expect("hello first");
+    assert_eq!(hello["source"], json!({"kind": "battle", "id": id}));
+    assert_eq!(hello["n"], 4);
+    assert!(
+        ends >= 1 && frames > 100,
+        "whole episodes: {ends} ends, {frames} frames"
+    );
+    assert!(decisions > 0, "a learned blue explains its decisions");
+    let b = wait_for(&c, &s, &format!("/api/v1/battles/{id}"), 120, |b| {
+        b["status"] == "finished"
+    })
+    .await;
+    assert_eq!(b["episodes_done"], 1);
+    let (_, replays) = get(&c, &s.url(&format!("/api/v1/replays?battle={id}"))).await;
+    assert_eq!(
+        replays["total"], 1,
+        "every battle episode is saved: {replays}"
     );
 }

@@ -6,11 +6,10 @@
 use super::error::{ApiError, ApiResult, ErrorBody};
 use super::extract::{Id, Params};
 use super::runs::{
-    check_method, check_overrides, check_profile, check_range, check_scenario, insert_run_job_tx,
-    resolve_spec, MAX_EPISODES,
+    check_method, check_overrides, check_profile, check_range, check_scenario, resolve_spec,
+    MAX_EPISODES,
 };
 use super::{created, AppState, Page};
-use crate::queue::NewJob;
 use crate::store::batches::Batch;
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
@@ -149,48 +148,7 @@ pub async fn create_batch(
         }
     }
     let mut tx = st.store.begin().await?;
-    let id = st
-        .store
-        .insert_batch(&mut tx, "api", &grid, cells as i64)
-        .await?;
-    for s in &grid.scenarios {
-        st.store
-            .enqueue(
-                &mut tx,
-                NewJob {
-                    kind: "yardsticks",
-                    class: "compute",
-                    run_id: None,
-                    batch_id: Some(id),
-                    evaluation_id: None,
-                    payload: json!({"scenario": s}).to_string(),
-                    priority: priority + 10,
-                },
-            )
-            .await?;
-    }
-    for cell in grid.cells() {
-        let base = specs
-            .iter()
-            .find(|sp| sp.method == cell.method && sp.scenario == cell.scenario)
-            .expect("every cell's method and scenario resolved above");
-        let mut spec = base.clone();
-        spec.seed = cell.seed;
-        insert_run_job_tx(
-            &st.store,
-            &mut tx,
-            "batch",
-            Some(id),
-            &spec,
-            &profile,
-            &overrides,
-            Some(&grid.eval),
-            None,
-            0,
-            priority,
-        )
-        .await?;
-    }
+    let id = crate::submit::grid(&st.store, &mut tx, "api", &grid, &specs, priority).await?;
     tx.commit().await?;
     st.wake();
     let batch = st

@@ -107,6 +107,7 @@ async fn queue_evaluation(
                 run_id: None,
                 batch_id: None,
                 evaluation_id: Some(id),
+                battle_id: None,
                 payload: "{}".into(),
                 priority: 5,
             },

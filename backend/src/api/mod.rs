@@ -5,6 +5,7 @@
 //! limit, the timeout, and the JSON error shape for anything the router says itself.
 
 pub mod batches;
+pub mod battles;
 pub mod catalog;
 pub mod error;
 pub mod evaluations;
@@ -49,6 +50,8 @@ pub struct Security {
 pub struct AppState {
     pub store: Store,
     pub pool: Option<Arc<Pool>>,
+    /// The pool of battle slots.
+    pub battles: Option<Arc<Pool>>,
     pub slots: usize,
     pub hub: Arc<Hub>,
     pub events: broadcast::Sender<i64>,
@@ -64,14 +67,14 @@ pub struct AppState {
 impl AppState {
     /// Wakes the local pool's claim loop (a job was queued).
     pub fn wake(&self) {
-        if let Some(p) = &self.pool {
+        for p in self.pool.iter().chain(&self.battles) {
             p.wake.notify_one();
         }
     }
 
     /// Raises a flag on a job this process runs (others learn it from the heartbeat).
     pub fn signal(&self, job: i64, flag: Flag) {
-        if let Some(p) = &self.pool {
+        for p in self.pool.iter().chain(&self.battles) {
             p.signal(job, flag);
         }
     }
@@ -156,8 +159,12 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(catalog::queue))
         .routes(routes!(catalog::health))
         .routes(routes!(openapi))
+        .routes(routes!(battles::create_battle, battles::list_battles))
+        .routes(routes!(battles::get_battle))
+        .routes(routes!(battles::stop_battle))
         .routes(routes!(ws::run_ws))
         .routes(routes!(ws::live_ws))
+        .routes(routes!(ws::battle_live_ws))
 }
 
 /// The host names a loopback server answers to.

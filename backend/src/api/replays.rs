@@ -12,13 +12,14 @@ use axum::Json;
 
 /// List replays: `?run=&evaluation=&kind=&scenario=&seed=&limit=&offset=`.
 #[utoipa::path(get, path = "/api/v1/replays", tag = "replays",
-    params(("run" = Option<i64>, Query), ("evaluation" = Option<i64>, Query), ("kind" = Option<String>, Query),
+    params(("run" = Option<i64>, Query), ("evaluation" = Option<i64>, Query), ("battle" = Option<i64>, Query), ("kind" = Option<String>, Query),
            ("scenario" = Option<String>, Query), ("seed" = Option<i64>, Query), ("limit" = Option<i64>, Query), ("offset" = Option<i64>, Query)),
     responses((status = 200, body = Page<Replay>), (status = "4XX", body = ErrorBody)))]
 pub async fn list_replays(State(st): State<AppState>, p: Params) -> ApiResult<Json<Page<Replay>>> {
     p.only(&[
         "run",
         "evaluation",
+        "battle",
         "kind",
         "scenario",
         "seed",
@@ -33,6 +34,7 @@ pub async fn list_replays(State(st): State<AppState>, p: Params) -> ApiResult<Js
     let f = ReplayFilter {
         run: p.opt_int("run", 1, i64::MAX)?,
         evaluation: p.opt_int("evaluation", 1, i64::MAX)?,
+        battle: p.opt_int("battle", 1, i64::MAX)?,
         kind,
         scenario: p.str("scenario").map(str::to_string),
         seed: p.opt_int("seed", 0, i64::MAX)?,

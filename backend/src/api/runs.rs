@@ -4,8 +4,7 @@
 use super::error::{ApiError, ApiResult, ErrorBody};
 use super::extract::{Id, Params, ValidJson};
 use super::{created, AppState, Page};
-use crate::queue::NewJob;
-use crate::store::runs::{Budget, CheckpointRow, NewRun, Run, RunFilter, RUN_STATUSES, SORT_KEYS};
+use crate::store::runs::{Budget, CheckpointRow, Run, RunFilter, RUN_STATUSES, SORT_KEYS};
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
@@ -223,110 +222,27 @@ pub async fn create_run(
         b.episodes,
     )
     .await?;
-    let id = insert_run_job(
-        &st,
-        "api",
-        None,
-        &spec,
-        &profile,
-        &overrides,
-        None,
-        b.budget.as_ref(),
+    let mut tx = st.store.begin().await?;
+    let job = crate::submit::RunJob {
+        origin: "api",
+        batch: None,
+        spec: &spec,
+        profile: &profile,
+        overrides: &overrides,
+        final_eval: None,
+        budget: b.budget.as_ref(),
         replay_every,
         priority,
-    )
-    .await?;
+    };
+    let id = crate::submit::run(&st.store, &mut tx, &job).await?;
+    tx.commit().await?;
+    st.wake();
     let run = st
         .store
         .run(id)
         .await?
         .ok_or_else(|| ApiError::internal("the new run is gone"))?;
     Ok(created(format!("/api/v1/runs/{id}"), run))
-}
-
-/// Inserts a run and its train job in one transaction, and wakes the pool.
-#[allow(clippy::too_many_arguments)]
-pub async fn insert_run_job(
-    st: &AppState,
-    origin: &str,
-    batch: Option<i64>,
-    spec: &RunSpec,
-    profile: &str,
-    overrides: &[String],
-    final_eval: Option<&swarm_learn::eval::Seeds>,
-    budget: Option<&Budget>,
-    replay_every: u64,
-    priority: i64,
-) -> ApiResult<i64> {
-    let mut tx = st.store.begin().await?;
-    let id = insert_run_job_tx(
-        &st.store,
-        &mut tx,
-        origin,
-        batch,
-        spec,
-        profile,
-        overrides,
-        final_eval,
-        budget,
-        replay_every,
-        priority,
-    )
-    .await?;
-    tx.commit().await?;
-    st.wake();
-    Ok(id)
-}
-
-#[allow(clippy::too_many_arguments)]
-pub async fn insert_run_job_tx(
-    store: &crate::store::Store,
-    tx: &mut sqlx::Transaction<'static, sqlx::Any>,
-    origin: &str,
-    batch: Option<i64>,
-    spec: &RunSpec,
-    profile: &str,
-    overrides: &[String],
-    final_eval: Option<&swarm_learn::eval::Seeds>,
-    budget: Option<&Budget>,
-    replay_every: u64,
-    priority: i64,
-) -> ApiResult<i64> {
-    let config = crate::train::config_text(spec, &[]);
-    let id = store
-        .insert_run(
-            tx,
-            NewRun {
-                origin,
-                batch_id: batch,
-                spec,
-                profile,
-                overrides,
-                config_toml: &config,
-                final_eval,
-                budget,
-                replay_every,
-                device: "cpu",
-                status: "queued",
-                folder: None,
-            },
-        )
-        .await?;
-    store
-        .enqueue(
-            tx,
-            NewJob {
-                kind: "train",
-                class: "compute",
-                run_id: Some(id),
-                batch_id: batch,
-                evaluation_id: None,
-                payload: "{}".into(),
-                priority,
-            },
-        )
-        .await?;
-    Ok(id)
 }
 
 /// List runs: `?status=a,b&method=&scenario=&seed=&batch=&origin=&sort=-created_at&limit=&offset=`.

@@ -342,36 +342,105 @@ pub async fn live_ws(
 ) -> ApiResult<Response> {
     let id = parse_id(&id)?;
     check_origin(&st, &headers)?;
-    p.only(&["speed"])?;
-    let speed = match p.str("speed") {
-        None => 1.0,
-        Some(v) => v
-            .parse::<f64>()
-            .map_err(|_| ApiError::unprocessable("invalid_type", "speed", "a number"))
-            .and_then(|s| check_speed(s).map_err(|m| ApiError::out_of_range("speed", m)))?,
-    };
+    let speed = speed_param(&p)?;
     let work = st
         .store
         .run_work(id)
         .await?
         .ok_or_else(|| ApiError::not_found("run", id))?;
+    live(st, ("run", id), &work.spec, speed, ws)
+}
+
+/// Upgrades to a live socket of `source`, whose game is `spec`'s.
+fn live(
+    st: AppState,
+    source: (&'static str, i64),
+    spec: &swarm_learn::RunSpec,
+    speed: f64,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> ApiResult<Response> {
     let slot = take_slot(&st)?;
-    let hello = json!({
-        "type": "hello", "source": {"kind": "run", "id": id}, "scenario": work.spec.scenario, "n": work.spec.n,
-        "dt": work.spec.game.world.dt, "actions": swarm_sim::MacroAction::ALL.iter().map(|a| a.name()).collect::<Vec<_>>(),
-        "config": work.spec.game, "map": work.spec.map, "speed": speed,
-    })
-    .to_string();
-    let dt = f64::from(work.spec.game.world.dt);
+    let text = hello(source.0, source.1, spec, speed);
+    let dt = f64::from(spec.game.world.dt);
     Ok(upgrade(ws)?.on_upgrade(move |socket| async move {
         let _slot = slot;
-        live_socket(st, id, hello, dt, speed, socket).await;
+        live_socket(st, source, text, dt, speed, socket).await;
     }))
+}
+
+/// `?speed=`: 0 (unpaced) or 0.25..=64 times sim rate, default 1.
+fn speed_param(p: &Params) -> ApiResult<f64> {
+    p.only(&["speed"])?;
+    match p.str("speed") {
+        None => Ok(1.0),
+        Some(v) => v
+            .parse::<f64>()
+            .map_err(|_| ApiError::unprocessable("invalid_type", "speed", "a number"))
+            .and_then(|s| check_speed(s).map_err(|m| ApiError::out_of_range("speed", m))),
+    }
+}
+
+fn hello(kind: &str, id: i64, spec: &swarm_learn::RunSpec, speed: f64) -> String {
+    json!({
+        "type": "hello", "source": {"kind": kind, "id": id}, "scenario": spec.scenario, "n": spec.n,
+        "dt": spec.game.world.dt, "actions": swarm_sim::MacroAction::ALL.iter().map(|a| a.name()).collect::<Vec<_>>(),
+        "config": spec.game, "map": spec.map, "speed": speed,
+    })
+    .to_string()
+}
+
+/// A battle's live frames, as `/ws/runs/{id}/live`.
+#[utoipa::path(get, path = "/ws/battles/{id}/live", tag = "websockets", params(("id" = i64, Path), ("speed" = Option<f64>, Query)),
+    responses((status = 101, description = "WebSocket of battle frames"), (status = "4XX", body = ErrorBody)))]
+pub async fn battle_live_ws(
+    State(st): State<AppState>,
+    Path(id): Path<String>,
+    p: Params,
+    headers: HeaderMap,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> ApiResult<Response> {
+    let id = parse_id(&id)?;
+    check_origin(&st, &headers)?;
+    let speed = speed_param(&p)?;
+    let b = st
+        .store
+        .battle(id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("battle", id))?;
+    let spec = match b.run_id {
+        Some(run) => {
+            st.store
+                .run_work(run)
+                .await?
+                .ok_or_else(|| ApiError::not_found("run", run))?
+                .spec
+        }
+        None => {
+            let scenario = b.scenario.clone();
+            tokio::task::spawn_blocking(move || {
+                swarm_learn::RunSpec::new("ours", &scenario, "paper", 0, &[])
+            })
+            .await
+            .map_err(ApiError::internal)?
+            .map_err(ApiError::internal)?
+        }
+    };
+    live(st, ("battle", id), &spec, speed, ws)
+}
+
+/// The status of a live source: a run's or a battle's ("deleted" when gone).
+async fn source_status(st: &AppState, kind: &'static str, id: i64) -> Option<String> {
+    let status = if kind == "battle" {
+        st.store.battle(id).await.ok()?.map(|b| b.status)
+    } else {
+        st.store.run(id).await.ok()?.map(|r| r.status)
+    };
+    Some(status.unwrap_or_else(|| "deleted".into()))
 }
 
 async fn live_socket(
     st: AppState,
-    id: i64,
+    (kind, id): (&'static str, i64),
     hello: String,
     dt: f64,
     mut speed: f64,
@@ -379,7 +448,7 @@ async fn live_socket(
 ) {
     let (mut sink, stream) = socket.split();
     let mut control = reader(stream);
-    let viewer = st.hub.watch("run", id);
+    let viewer = st.hub.watch(kind, id);
     let mut latest = viewer.source().latest.subscribe();
     if !send(&mut sink, hello).await {
         return;
@@ -394,10 +463,8 @@ async fn live_socket(
             .cloned();
         let Some(ep) = fresh else {
             // Nothing new: say why, and close when the run will play no more.
-            let status = match st.store.run(id).await {
-                Ok(Some(r)) => r.status,
-                Ok(None) => "deleted".into(),
-                Err(_) => return,
+            let Some(status) = source_status(&st, kind, id).await else {
+                return;
             };
             if terminal(&status) || status == "deleted" || st.shutdown.is_cancelled() {
                 let reason = if st.shutdown.is_cancelled() {

@@ -7,8 +7,14 @@ use sqlx::migrate::{Migration, MigrationType, Migrator};
 use sqlx::{AssertSqlSafe, Row, SqlSafeStr};
 
 /// The migration files, in version order.
-const MIGRATIONS: &[(i64, &str, &str)] =
-    &[(1, "init", include_str!("../../migrations/0001_init.sql"))];
+const MIGRATIONS: &[(i64, &str, &str)] = &[
+    (1, "init", include_str!("../../migrations/0001_init.sql")),
+    (
+        2,
+        "battles",
+        include_str!("../../migrations/0002_battles.sql"),
+    ),
+];
 
 /// The newest schema version this build knows.
 pub fn latest() -> i64 {

@@ -4,6 +4,7 @@
 //! live in the submodules.
 
 pub mod batches;
+pub mod battles;
 pub mod evaluations;
 pub mod migrations;
 pub mod replays;

@@ -22,6 +22,7 @@ pub struct Replay {
     pub kind: String,
     pub run_id: Option<i64>,
     pub evaluation_id: Option<i64>,
+    pub battle_id: Option<i64>,
     /// The training episode, or the evaluation episode's index.
     pub episode: i64,
     pub seed: i64,
@@ -41,6 +42,7 @@ fn replay_from_row(r: &AnyRow) -> StoreResult<Replay> {
         kind: r.try_get("kind")?,
         run_id: r.try_get("run_id")?,
         evaluation_id: r.try_get("evaluation_id")?,
+        battle_id: r.try_get("battle_id")?,
         episode: r.try_get("episode")?,
         seed: r.try_get("seed")?,
         scenario: r.try_get("scenario")?,
@@ -54,14 +56,23 @@ fn replay_from_row(r: &AnyRow) -> StoreResult<Replay> {
 }
 
 const REPLAY_COLS: &str =
-    "id, kind, run_id, evaluation_id, episode, seed, scenario, n, steps, outcome, \
+    "id, kind, run_id, evaluation_id, battle_id, episode, seed, scenario, n, steps, outcome, \
     raw_bytes, stored_bytes, created_at";
+
+/// What a replay is of: a run's training episode, an evaluation's episode, a battle's.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ReplayOf {
+    pub run: Option<i64>,
+    pub evaluation: Option<i64>,
+    pub battle: Option<i64>,
+}
 
 /// A replay list's filter.
 #[derive(Clone, Debug, Default)]
 pub struct ReplayFilter {
     pub run: Option<i64>,
     pub evaluation: Option<i64>,
+    pub battle: Option<i64>,
     pub kind: Option<String>,
     pub scenario: Option<String>,
     pub seed: Option<i64>,
@@ -84,8 +95,7 @@ impl Store {
         &self,
         tx: &mut Transaction<'static, Any>,
         kind: &str,
-        run: Option<i64>,
-        evaluation: Option<i64>,
+        of: ReplayOf,
         episode: i64,
         rec: &Recording,
         data: &[u8],
@@ -93,11 +103,12 @@ impl Store {
     ) -> StoreResult<i64> {
         let old = sqlx::query(
             "SELECT id FROM replays WHERE kind = $1 AND COALESCE(run_id, 0) = $2 \
-             AND COALESCE(evaluation_id, 0) = $3 AND episode = $4",
+             AND COALESCE(evaluation_id, 0) = $3 AND COALESCE(battle_id, 0) = $4 AND episode = $5",
         )
         .bind(kind)
-        .bind(run.unwrap_or(0))
-        .bind(evaluation.unwrap_or(0))
+        .bind(of.run.unwrap_or(0))
+        .bind(of.evaluation.unwrap_or(0))
+        .bind(of.battle.unwrap_or(0))
         .bind(episode)
         .fetch_all(&mut **tx)
         .await?;
@@ -116,14 +127,15 @@ impl Store {
         }
         let outcome = rec.outcome.map_or("none", |o| o.name());
         let sql = self.sql(
-            "INSERT INTO replays (kind, run_id, evaluation_id, episode, seed, scenario, n, steps, outcome, \
-             raw_bytes, stored_bytes, digest, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, \
-             $11, $12, {now}) RETURNING id",
+            "INSERT INTO replays (kind, run_id, evaluation_id, battle_id, episode, seed, scenario, n, steps, \
+             outcome, raw_bytes, stored_bytes, digest, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, \
+             $10, $11, $12, $13, {now}) RETURNING id",
         );
         let row = sqlx::query(sql)
             .bind(kind)
-            .bind(run)
-            .bind(evaluation)
+            .bind(of.run)
+            .bind(of.evaluation)
+            .bind(of.battle)
             .bind(episode)
             .bind(rec.seed as i64)
             .bind(&rec.scenario)
@@ -150,6 +162,7 @@ impl Store {
         for (col, v) in [
             ("run_id", f.run),
             ("evaluation_id", f.evaluation),
+            ("battle_id", f.battle),
             ("seed", f.seed),
         ] {
             if let Some(v) = v {
