@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # Server benchmarks (docs/benchmarks.md, "Server"): REST latency under an open-loop
 # load of 1,000 requests/s, and the live WebSocket fanned out to 50 clients of 10
-# training runs. Run from the repository root; builds the release binary and the two
+# battles. Run from the repository root; builds the release binary and the two
 # load examples first. Prints one JSON line per measurement.
 #   benches/server_load.sh [SECONDS_REST=20] [SECONDS_WS=60]
 set -euo pipefail
 REST_S=${1:-20}
 WS_S=${2:-60}
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/swarm-arena/target}"
-cargo build --release -q -p swarm --bin swarm --example load --example ws_fanout
+[ -n "${NO_BUILD:-}" ] || cargo build --release -q -p swarm --bin swarm --example load --example ws_fanout
 BIN=$CARGO_TARGET_DIR/release
 DATA=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$DATA"' EXIT
@@ -29,15 +29,14 @@ done
 "$BIN/examples/load" "http://$ADDR/api/v1/runs/500" 1000 "$REST_S" 16
 kill %1; wait %1 2>/dev/null || true
 
-# WebSockets: 10 runs training at once at V12 (fd_hmarl, the fastest learner, so
-# the cores are not the bottleneck), each watched by 5 clients at sim rate.
-start "$DATA/ws" 10
+# WebSockets: 10 V12 expert battles at sim rate, each watched by 5 clients.
+start "$DATA/ws" 0
 IDS=""
 for seed in $(seq 0 9); do
   id=$(curl -sf -H 'content-type: application/json' \
-    -d "{\"method\":\"fd_hmarl\",\"scenario\":\"v12\",\"episodes\":100000,\"seed\":$seed,\"replay_every\":0}" \
-    "http://$ADDR/api/v1/runs" | sed -E 's/^\{"id":([0-9]+).*/\1/')
+    -d "{\"scenario\":\"v12\",\"blue\":\"expert\",\"seed\":$seed,\"episodes\":1000,\"pace\":true}" \
+    "http://$ADDR/api/v1/battles" | sed -E 's/^\{"id":([0-9]+).*/\1/')
   IDS="$IDS${IDS:+,}$id"
 done
-sleep 5
-"$BIN/examples/ws_fanout" "$ADDR" "$IDS" 50 "$WS_S"
+sleep 2
+"$BIN/examples/ws_fanout" "$ADDR" battles "$IDS" 50 "$WS_S"

@@ -1,10 +1,11 @@
 //! WebSocket fan-out for `benches/server_load.sh`: `CLIENTS` clients on the live
-//! sockets of the given runs (round robin), for `SECONDS`, at sim rate (`speed=1`).
+//! sockets of the given battles (or runs), round robin, for `SECONDS`, at sim rate
+//! (`speed=1`).
 //! Prints one JSON line: frames received, the delivery latency (receive time minus
 //! the frame's `t_ms`, the time the server sent it; one machine, one clock) at p50 /
 //! p99 / max, and the lateness of frames against their pacing schedule.
 //!
-//! `cargo run --release --example ws_fanout -- ADDR RUN_IDS(comma) [CLIENTS] [SECONDS]`
+//! `cargo run --release --example ws_fanout -- ADDR battles|runs IDS(comma) [CLIENTS] [SECONDS]`
 
 use futures_util::StreamExt;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -19,17 +20,17 @@ fn now_ms() -> f64 {
 #[tokio::main]
 async fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.len() < 2 {
-        eprintln!("usage: ws_fanout ADDR RUN_IDS [CLIENTS] [SECONDS]");
+    if args.len() < 3 || !matches!(args[1].as_str(), "battles" | "runs") {
+        eprintln!("usage: ws_fanout ADDR battles|runs IDS [CLIENTS] [SECONDS]");
         std::process::exit(2);
     }
-    let addr = args[0].clone();
-    let runs: Vec<String> = args[1].split(',').map(str::to_string).collect();
-    let clients: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(50);
-    let seconds: f64 = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(60.0);
+    let (addr, kind) = (args[0].clone(), args[1].clone());
+    let runs: Vec<String> = args[2].split(',').map(str::to_string).collect();
+    let clients: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(50);
+    let seconds: f64 = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(60.0);
     let mut tasks = Vec::new();
     for c in 0..clients {
-        let url = format!("ws://{addr}/ws/runs/{}/live?speed=1", runs[c % runs.len()]);
+        let url = format!("ws://{addr}/ws/{kind}/{}/live?speed=1", runs[c % runs.len()]);
         tasks.push(tokio::spawn(async move {
             let (mut ws, _) = tokio_tungstenite::connect_async(&url)
                 .await
@@ -74,7 +75,7 @@ async fn main() {
             .unwrap_or(f64::NAN)
     };
     println!(
-        "{{\"clients\":{clients},\"runs\":{},\"seconds\":{seconds},\"frames\":{},\"latency_p50_ms\":{:.2},\"latency_p99_ms\":{:.2},\"latency_max_ms\":{:.2},\"late_p50_ms\":{:.2},\"late_p99_ms\":{:.2},\"episodes_skipped\":{skipped}}}",
+        "{{\"clients\":{clients},\"sources\":{},\"seconds\":{seconds},\"frames\":{},\"latency_p50_ms\":{:.2},\"latency_p99_ms\":{:.2},\"latency_max_ms\":{:.2},\"late_p50_ms\":{:.2},\"late_p99_ms\":{:.2},\"episodes_skipped\":{skipped}}}",
         runs.len(),
         lat.len(),
         q(&mut lat, 0.5),

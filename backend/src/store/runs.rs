@@ -162,6 +162,9 @@ pub const SORT_KEYS: &[&str] = &[
     "train_seconds",
 ];
 
+/// The sort keys that may be NULL (no evaluation or episode yet).
+const NULLABLE_SORT_KEYS: &[&str] = &["win_rate", "return_recent"];
+
 /// What the train job reads of its run.
 pub struct RunWork {
     pub spec: swarm_learn::RunSpec,
@@ -260,9 +263,16 @@ impl Store {
         let (key, desc) = f.sort;
         debug_assert!(SORT_KEYS.contains(&key));
         let order = if desc { "DESC" } else { "ASC" };
-        // NULLs last either way, then the id as the tie-break: pages never overlap.
+        // The id breaks ties, so pages never overlap; NULLs go last either way. Only
+        // the nullable keys get the NULL term: on the others it would keep the index
+        // from ordering the page (a sort of every row, 7 ms at 1,000 runs).
+        let nulls = if NULLABLE_SORT_KEYS.contains(&key) {
+            format!("(r.{key} IS NULL), ")
+        } else {
+            String::new()
+        };
         let sql = format!(
-            "{RUN_SELECT}{filter} ORDER BY (r.{key} IS NULL), r.{key} {order}, r.id {order} LIMIT {} OFFSET {}",
+            "{RUN_SELECT}{filter} ORDER BY {nulls}r.{key} {order}, r.id {order} LIMIT {} OFFSET {}",
             f.limit, f.offset
         );
         let count = format!("SELECT COUNT(*) AS n FROM runs r{filter}");
