@@ -1,0 +1,133 @@
+// The runs view: every run of the store in a table (method, scale, seed, status,
+// progress, win rate, return, training time), filtered and sorted by the server,
+// refreshed every 1.5 s while the page is visible.
+
+import { ApiError, get, post, type Page, type Preset, type Run, type Scenarios } from "../api";
+import { fill, h } from "../dom";
+import { duration, num, pct, progress } from "../format";
+import { COLUMNS, parseState, STATUSES, toggleSort, toQuery, type RunsState } from "../runsQuery";
+
+export function runsView(root: HTMLElement): () => void {
+  let state: RunsState = parseState(location.search);
+  let timer = 0;
+  let alive = true;
+  const table = h("table.runs", { "data-testid": "runs" });
+  const status = h("p.muted", {});
+  const filters = h("div.filters", {});
+  root.append(h("h1", {}, "Runs"), filters, status, table);
+
+  const select = (name: keyof RunsState, options: string[], label: string) => {
+    const s = h("select", { name, "aria-label": label }, h("option", { value: "" }, `any ${label}`), options.map((o) => h("option", { value: o }, o)));
+    s.value = String(state[name]);
+    s.addEventListener("change", () => {
+      state = { ...state, [name]: s.value };
+      update();
+    });
+    return s;
+  };
+  const input = (name: "seed" | "batch", label: string) => {
+    const i = h("input", { name, placeholder: label, inputmode: "numeric", size: 6, value: state[name] });
+    i.addEventListener("change", () => {
+      state = { ...state, [name]: /^[0-9]+$/.test(i.value.trim()) ? i.value.trim() : "" };
+      i.value = state[name];
+      update();
+    });
+    return i;
+  };
+
+  async function loadFilters(): Promise<void> {
+    const [presets, sc] = await Promise.all([get<Preset[]>("/presets"), get<Scenarios>("/scenarios")]);
+    if (!alive) return;
+    fill(
+      filters,
+      select("status", STATUSES, "status"),
+      select("method", presets.map((p) => p.name), "method"),
+      select("scenario", sc.scenarios.map((s) => s.name), "scale"),
+      input("seed", "seed"),
+      input("batch", "batch"),
+    );
+  }
+
+  function header(): HTMLElement {
+    return h(
+      "thead",
+      {},
+      h(
+        "tr",
+        {},
+        COLUMNS.map((c) => {
+          if (!c.key) return h("th", {}, c.title);
+          const key = c.key;
+          const mark = state.sort === key ? (state.desc ? " ▼" : " ▲") : "";
+          return h(c.num ? "th.sortable.num" : "th.sortable", { onclick: () => ((state = toggleSort(state, key)), update()) }, c.title + mark);
+        }),
+      ),
+    );
+  }
+
+  function row(r: Run): HTMLElement {
+    const p = progress(r.episodes_done, r.episodes);
+    const active = r.status === "queued" || r.status === "running";
+    return h(
+      `tr${location.hash === `#run-${r.id}` ? ".new" : ""}`,
+      { "data-run": r.id, "data-status": r.status },
+      h("td", {}, h("a", { href: `/runs/${r.id}` }, `#${r.id}`)),
+      h("td", {}, r.method),
+      h("td", {}, r.scenario),
+      h("td.num", {}, r.seed),
+      h("td", {}, h(`span.status.${r.status}`, {}, r.stop_requested && active ? "stopping" : r.status)),
+      h(
+        "td",
+        { title: `${r.episodes_done} of ${r.episodes} episodes` },
+        h("div.bar", {}, h("div", { style: `width:${(100 * p).toFixed(1)}%` })),
+        h("span.small", {}, `${r.episodes_done}/${r.episodes}`),
+      ),
+      h("td.num", { title: r.win_rate_episode === null ? "" : `evaluated at episode ${r.win_rate_episode}` }, pct(r.win_rate)),
+      h("td.num", {}, num(r.return_recent)),
+      h("td.num", {}, duration(r.train_seconds)),
+      h(
+        "td.actions",
+        {},
+        h("a", { href: `/runs/${r.id}/live` }, "live"),
+        " ",
+        h("a", { href: `/replays?run=${r.id}` }, "replays"),
+        active ? [" ", h("button.small", { onclick: () => void stopRun(r.id) }, "stop")] : null,
+      ),
+    );
+  }
+
+  async function stopRun(id: number): Promise<void> {
+    try {
+      await post(`/runs/${id}/stop`, {});
+    } catch (e) {
+      status.textContent = (e as Error).message;
+    }
+    void refresh();
+  }
+
+  async function refresh(): Promise<void> {
+    window.clearTimeout(timer);
+    try {
+      const page = await get<Page<Run>>(`/runs?${toQuery(state)}`);
+      if (!alive) return;
+      fill(table, header(), h("tbody", {}, page.items.map(row)));
+      status.textContent = page.total === 0 ? "No runs yet: launch one." : `${page.items.length} of ${page.total} runs`;
+    } catch (e) {
+      if (!alive) return;
+      status.textContent = e instanceof ApiError ? `${e.code}: ${e.message}` : String(e);
+    }
+    if (alive) timer = window.setTimeout(() => void refresh(), document.hidden ? 5000 : 1500);
+  }
+
+  function update(): void {
+    history.replaceState(null, "", `/runs?${toQuery(state, 0)}`);
+    void refresh();
+  }
+
+  void loadFilters().catch((e) => (status.textContent = String(e)));
+  void refresh();
+  return () => {
+    alive = false;
+    window.clearTimeout(timer);
+  };
+}
