@@ -4,6 +4,7 @@
 //! every request passes: tracing, compression, the host and token checks, the body
 //! limit, the timeout, and the JSON error shape for anything the router says itself.
 
+pub mod assets;
 pub mod batches;
 pub mod battles;
 pub mod catalog;
@@ -242,7 +243,7 @@ pub fn app(st: AppState) -> Router {
         .expect("the OpenAPI document serialises");
     let _ = st.openapi.set(doc);
     let mut router = router
-        .fallback(no_route)
+        .fallback(assets::fallback)
         .layer(axum::middleware::from_fn_with_state(st.clone(), guard))
         .layer(DefaultBodyLimit::max(64 << 10))
         .layer(tower_http::timeout::TimeoutLayer::with_status_code(
