@@ -1,0 +1,317 @@
+// Browser test of the dashboard: the real release binary (`swarm serve` on a free
+// loopback port, a fresh data folder) driven in Debian's headless Chromium through
+// playwright-core. Checks: every page loads with no console errors; the fallback keeps
+// the API's JSON 404; a bad override shows the API's message at its field; a run
+// launched from the form appears and its row progresses; its curve grows over the
+// WebSocket; the live view of a battle draws robots (pixels and the draw counter);
+// a replay plays, steps, scrubs to a chosen step and jumps from its event log; the
+// Why panel shows Q-values of a learned run's robot. Screenshots go to
+// target/screenshots/. Run: `cd frontend && npm run test:browser` (SWARM_BIN overrides
+// the binary; CHROMIUM the browser).
+
+import { spawn } from "node:child_process";
+import { createRequire } from "node:module";
+import { mkdtempSync, mkdirSync, rmSync, createWriteStream, existsSync } from "node:fs";
+import { tmpdir, homedir } from "node:os";
+import { join, dirname, resolve } from "node:path";
+import { fileURLToPath } from "node:url";
+import { createInterface } from "node:readline";
+
+const here = dirname(fileURLToPath(import.meta.url));
+const repo = resolve(here, "../..");
+const require = createRequire(join(repo, "frontend/package.json"));
+const { chromium } = require("playwright-core");
+
+const targetDir = process.env.CARGO_TARGET_DIR ?? join(homedir(), ".cache/swarm-arena/target");
+const BIN = process.env.SWARM_BIN ?? join(targetDir, "release/swarm");
+const CHROMIUM = process.env.CHROMIUM ?? "/usr/bin/chromium";
+const SHOTS = join(repo, "target/screenshots");
+
+const failures = [];
+function check(ok, what) {
+  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
+  if (!ok) failures.push(what);
+  return ok;
+}
+
+/** Polls `fn` until it returns a truthy value or `ms` pass; returns the last value. */
+async function until(fn, ms, every = 200) {
+  const end = Date.now() + ms;
+  let v;
+  for (;;) {
+    v = await fn();
+    if (v || Date.now() > end) return v;
+    await new Promise((r) => setTimeout(r, every));
+  }
+}
+
+for (const [path, what] of [
+  [BIN, "the release binary (cargo build --release -p swarm)"],
+  [CHROMIUM, "Chromium (apt-get install -y chromium)"],
+]) {
+  if (!existsSync(path)) {
+    console.error(`missing ${what}: ${path}`);
+    process.exit(2);
+  }
+}
+
+const tmp = mkdtempSync(join(tmpdir(), "swarm-browser-"));
+mkdirSync(SHOTS, { recursive: true });
+const serverLog = createWriteStream(join(tmp, "server.log"));
+
+// The server: its first stdout line is {"listening":"ADDR","pid":N}.
+const server = spawn(BIN, ["serve", "--addr", "127.0.0.1:0", "--json", "--data", join(tmp, "data")], {
+  stdio: ["ignore", "pipe", "pipe"],
+  env: { ...process.env, HOME: join(tmp, "home"), XDG_DATA_HOME: join(tmp, "xdg-data") },
+});
+server.stderr.pipe(serverLog);
+const addr = await new Promise((ok, fail) => {
+  const lines = createInterface({ input: server.stdout });
+  const timer = setTimeout(() => fail(new Error("the server printed no address in 30 s")), 30000);
+  lines.once("line", (line) => {
+    clearTimeout(timer);
+    ok(JSON.parse(line).listening);
+    lines.on("line", (l) => serverLog.write(`${l}\n`));
+  });
+  server.once("exit", (code) => fail(new Error(`the server exited with ${code}`)));
+});
+const base = `http://${addr}`;
+console.log(`server on ${base}, data in ${tmp}`);
+
+const api = async (path, body) => {
+  const r = await fetch(`${base}/api/v1${path}`, body ? { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) } : {});
+  return { status: r.status, body: await r.json() };
+};
+
+let context;
+let exitCode = 1;
+try {
+  // The fallback: JSON 404 for the API, the page for client routes, files as such.
+  {
+    const r404 = await fetch(`${base}/api/v1/nope`);
+    const b = await r404.json();
+    check(r404.status === 404 && b.error?.code === "no_route", "an unknown /api path answers the JSON 404 no_route");
+    const ws404 = await fetch(`${base}/ws/nope`);
+    check(ws404.status === 404 && (await ws404.json()).error?.code === "no_route", "an unknown /ws path answers the JSON 404 no_route");
+    const page = await fetch(`${base}/runs/12/live`);
+    check(page.status === 200 && (page.headers.get("content-type") ?? "").startsWith("text/html") && (await page.text()).includes('id="app"'), "a client route gets index.html");
+    const js = await fetch(`${base}/assets/index.js`);
+    check(js.status === 200 && (js.headers.get("content-type") ?? "").startsWith("text/javascript"), "the script is served as JavaScript");
+    const etag = js.headers.get("etag");
+    const again = await fetch(`${base}/assets/index.js`, { headers: { "if-none-match": etag ?? "" } });
+    check(!!etag && again.status === 304, "an unchanged asset revalidates with 304");
+    const missing = await fetch(`${base}/assets/missing.js`);
+    check(missing.status === 404, "a missing asset is a 404, not the page");
+  }
+
+  const home = join(tmp, "home");
+  mkdirSync(home, { recursive: true });
+  context = await chromium.launchPersistentContext(join(tmp, "profile"), {
+    executablePath: CHROMIUM,
+    headless: true,
+    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run"],
+    env: { ...process.env, HOME: home, XDG_CONFIG_HOME: join(tmp, "config"), XDG_CACHE_HOME: join(tmp, "cache") },
+    viewport: { width: 1400, height: 950 },
+  });
+  const page = context.pages()[0] ?? (await context.newPage());
+  const errors = [];
+  // Chromium logs every 4xx answer; the one 422 the bad override asks for is expected.
+  const expected = [];
+  page.on("console", (m) => {
+    if (m.type() !== "error") return;
+    const i = expected.findIndex((re) => re.test(m.text()));
+    if (i >= 0) expected.splice(i, 1);
+    else errors.push(`${page.url()}: ${m.text()}`);
+  });
+  page.on("pageerror", (e) => errors.push(`${page.url()}: ${e.message}`));
+  page.on("requestfailed", (r) => {
+    // A socket or fetch cut by leaving a page is not an error of the page.
+    if (!/ERR_ABORTED/.test(r.failure()?.errorText ?? "")) errors.push(`${r.url()}: ${r.failure()?.errorText}`);
+  });
+  const shot = (name) => page.screenshot({ path: join(SHOTS, `${name}.png`), fullPage: true });
+
+  // Every page loads.
+  for (const [path, title] of [
+    ["/", "Runs"],
+    ["/runs", "Runs"],
+    ["/launch", "Launch"],
+    ["/battles", "Battles"],
+    ["/replays", "Replays"],
+  ]) {
+    const before = errors.length;
+    await page.goto(`${base}${path}`);
+    await page.waitForLoadState("networkidle");
+    const h1 = await page.textContent("h1");
+    check(h1?.startsWith(title) && errors.length === before, `${path} loads (${h1}) with no console errors`);
+    if (path !== "/") await shot(`page-${path.slice(1)}`);
+  }
+
+  // Launch: the API's message at the override it names.
+  await page.goto(`${base}/launch`);
+  await page.waitForSelector("[data-testid=run-form] select[name=method] option", { state: "attached" });
+  const form = page.locator("[data-testid=run-form]");
+  await form.locator("select[name=method]").selectOption("ours");
+  await form.locator("input[name=scenario]").fill("v4");
+  await form.locator("input[name=seed]").fill("0");
+  await form.locator("input[name=episodes]").fill("400");
+  await form.locator("textarea[name=overrides]").fill("train.updates_per_episode=1\ntrain.lr=-1");
+  expected.push(/status of 422/);
+  await form.locator("button[type=submit]").click();
+  const err = await form.locator(".field-error").first();
+  await err.waitFor({ timeout: 10000 });
+  const errField = await err.getAttribute("data-field");
+  const errText = (await err.textContent()) ?? "";
+  check(errField === "overrides[1]" && /train\.lr/.test(errText) && /line 2/.test(errText), `a bad override shows the API's message at its field (${errField}: ${errText})`);
+  check((await form.locator("textarea[name=overrides].invalid").count()) === 1, "the overrides box is marked invalid");
+  await shot("launch-error");
+
+  // A run launched from the form appears and its row progresses.
+  await form.locator("textarea[name=overrides]").fill("train.updates_per_episode=1\ntrain.batch=4");
+  await form.locator("button[type=submit]").click();
+  await page.waitForURL(/\/runs/);
+  const row = page.locator("tr[data-run]").first();
+  await row.waitFor({ timeout: 10000 });
+  const runId = Number(await row.getAttribute("data-run"));
+  check(runId > 0, `the launched run #${runId} appears in the table`);
+  const seen = [];
+  await until(async () => {
+    const t = await page.locator(`tr[data-run="${runId}"] td:nth-child(6) span`).textContent();
+    const done = Number((t ?? "0/0").split("/")[0]);
+    if (seen[seen.length - 1] !== done) seen.push(done);
+    return seen.length >= 3 && done > 0;
+  }, 60000);
+  check(seen.length >= 3 && seen[seen.length - 1] > seen[0], `its row progresses without a reload (${seen.join(" -> ")} episodes)`);
+  await shot("runs");
+
+  // The run's curve grows over /ws/runs/{id}.
+  await page.click(`tr[data-run="${runId}"] a[href="/runs/${runId}"]`);
+  await page.waitForSelector("[data-testid=curve] canvas");
+  const points = async () => Number((await page.getAttribute("[data-testid=curve]", "data-points")) ?? 0);
+  const p0 = await until(points, 10000);
+  const p1 = await until(async () => ((await points()) > p0 ? points() : 0), 20000);
+  check(p0 > 0 && p1 > p0, `the learning curve grows over the WebSocket (${p0} -> ${p1} points)`);
+  await shot("run");
+
+  // The live view of a battle draws robots.
+  await page.goto(`${base}/battles`);
+  const bform = page.locator("[data-testid=battle-form]");
+  await bform.locator("select[name=blue]").waitFor();
+  await bform.locator("select[name=blue]").selectOption("expert");
+  await bform.locator("input[name=scenario]").fill("v12");
+  await bform.locator("input[name=episodes]").fill("2");
+  await bform.locator("button[type=submit]").click();
+  await page.waitForURL(/\/battles\/\d+\/live/);
+  const drawn = async () => Number((await page.getAttribute("[data-testid=arena]", "data-drawn")) ?? 0);
+  const robots = await until(async () => Number((await page.getAttribute("[data-testid=arena]", "data-robots")) ?? 0), 30000);
+  check(robots === 24, `the live view draws the 24 robots of v12 (${robots})`);
+  const d0 = await drawn();
+  await page.waitForTimeout(1000);
+  const d1 = await drawn();
+  check(d1 - d0 > 30, `it animates (${d1 - d0} frames drawn in 1 s)`);
+  const colours = await page.evaluate(() => {
+    const c = document.querySelector("[data-testid=arena]");
+    const px = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let blue = 0;
+    let red = 0;
+    for (let i = 0; i < px.length; i += 4) {
+      const [r, g, b] = [px[i], px[i + 1], px[i + 2]];
+      if (Math.abs(r - 0x3b) < 8 && Math.abs(g - 0x82) < 8 && Math.abs(b - 0xf6) < 8) blue++;
+      if (Math.abs(r - 0xef) < 8 && Math.abs(g - 0x44) < 8 && Math.abs(b - 0x44) < 8) red++;
+    }
+    return { blue, red };
+  });
+  check(colours.blue > 200 && colours.red > 200, `the arena has blue and red robots in its pixels (${colours.blue} blue, ${colours.red} red)`);
+  const frameTimes = await page.evaluate(
+    () =>
+      new Promise((ok) => {
+        const t = [];
+        let last = performance.now();
+        const f = (now) => {
+          t.push(now - last);
+          last = now;
+          if (t.length < 180) requestAnimationFrame(f);
+          else ok(t.sort((a, b) => a - b));
+        };
+        requestAnimationFrame(f);
+      }),
+  );
+  const q = (p) => frameTimes[Math.min(frameTimes.length - 1, Math.floor(p * frameTimes.length))].toFixed(1);
+  console.log(`     live v12 frame times: p50 ${q(0.5)} ms, p99 ${q(0.99)} ms (headless)`);
+  await page.locator(".toolbar input[type=checkbox]").nth(2).check();
+  await page.waitForTimeout(300);
+  await shot("live");
+
+  // A replay plays, steps, scrubs and jumps from its event log.
+  const list = await until(async () => {
+    const r = await api(`/replays?run=${runId}`);
+    return r.status === 200 && r.body.items.length ? r.body : null;
+  }, 30000);
+  check(!!list, `the run saved replays (${list ? list.total : "none"})`);
+  if (list) {
+    const chosen = list.items[list.items.length - 1];
+    const replayId = chosen.id;
+    // A chosen step inside the episode (a training episode may end before its limit).
+    const target = Math.min(120, chosen.steps - 2);
+    await page.goto(`${base}/replays?run=${runId}`);
+    await page.click(`tr[data-replay="${replayId}"] a`);
+    await page.waitForSelector("[data-testid=timeline]");
+    const frame = async () => Number((await page.getAttribute("[data-testid=arena]", "data-frame")) ?? -1);
+    check((await frame()) === 0, "the replay opens at its first frame");
+    await page.click("[data-testid=play]");
+    const moved = await until(async () => ((await frame()) > 3 ? frame() : 0), 5000);
+    check(moved > 3, `it plays (frame ${moved} after play)`);
+    await page.click("[data-testid=play]");
+    const paused = await frame();
+    await page.waitForTimeout(400);
+    check((await frame()) === paused, "pause holds the frame");
+    await page.locator("[data-testid=timeline]").evaluate((el, step) => {
+      el.value = String(step);
+      el.dispatchEvent(new Event("input", { bubbles: true }));
+    }, target);
+    await page.waitForTimeout(200);
+    const where = await page.textContent("[data-testid=where]");
+    check((await frame()) === target && (where ?? "").startsWith(`step ${target} /`), `the timeline scrubs to step ${target} (${where})`);
+    await page.getByRole("button", { name: "step ▶" }).click();
+    await page.waitForTimeout(100);
+    check((await frame()) === target + 1, "step moves one frame on");
+    const ev = page.locator("[data-testid=events] li.launch, [data-testid=events] li.switch").first();
+    if ((await ev.count()) > 0) {
+      const at = Number(await ev.getAttribute("data-frame"));
+      await ev.click();
+      await page.waitForTimeout(100);
+      check((await frame()) === at, `an event of the log jumps to its frame (${at})`);
+    } else {
+      check(false, "the event log has switches or launches");
+    }
+
+    // The Why panel: click blue robot 0 where the renderer drew it.
+    const rec = (await api(`/replays/${replayId}`)).body;
+    const hasDecisions = rec.frames.some((f) => (f.decisions ?? []).length > 0);
+    check(hasDecisions, "a learned run's replay carries decisions");
+    const box = await page.locator("[data-testid=arena]").boundingBox();
+    const r0 = rec.frames[await frame()].robots[0];
+    const pad = 18; // PAD_CSS of the renderer
+    const scale = Math.min((box.width - 2 * pad) / rec.map.width, (box.height - 2 * pad) / rec.map.height);
+    await page.mouse.click(box.x + box.width / 2 + r0.x * scale, box.y + box.height / 2 - r0.y * scale);
+    await page.waitForTimeout(200);
+    const bars = await page.locator("[data-testid=qbars] .qbar").count();
+    check(!hasDecisions || bars === 4, `the Why panel shows B0's Q-value per macro-action (${bars} bars)`);
+    await shot("replay");
+  }
+
+  check(errors.length === 0, `no console errors on any page${errors.length ? `:\n  ${errors.join("\n  ")}` : ""}`);
+  await api(`/runs/${runId}/stop`, {});
+  exitCode = failures.length ? 1 : 0;
+} catch (e) {
+  console.error(e);
+  failures.push(String(e));
+} finally {
+  await context?.close().catch(() => undefined);
+  server.kill("SIGINT");
+  await until(() => server.exitCode !== null, 15000);
+  if (server.exitCode === null) server.kill("SIGKILL");
+  if (failures.length) console.log(`\n${failures.length} failed; server log: ${join(tmp, "server.log")}`);
+  else rmSync(tmp, { recursive: true, force: true });
+  console.log(`screenshots in ${SHOTS}`);
+  process.exit(exitCode);
+}
