@@ -183,7 +183,43 @@ try {
   check(seen.length >= 3 && seen[seen.length - 1] > seen[0], `its row progresses without a reload (${seen.join(" -> ")} episodes)`);
   await shot("runs");
 
+  // Sort and filter go to the server and into the URL.
+  await page.click("th:has-text('seed')");
+  await page.waitForURL(/sort=seed/);
+  await page.selectOption("select[name=status]", "finished");
+  await page.waitForURL(/status=finished/);
+  const gone = await until(async () => (await page.locator(`tr[data-run="${runId}"]`).count()) === 0, 5000);
+  check(gone, "sorting by seed and filtering by status finished (the running run leaves the table)");
+  await page.selectOption("select[name=status]", "");
+  await page.locator(`tr[data-run="${runId}"]`).waitFor({ timeout: 5000 });
+
+  // The live view of the training run shows its episodes in progress.
+  await page.goto(`${base}/runs/${runId}/live`);
+  const runRobots = await until(async () => Number((await page.getAttribute("[data-testid=arena]", "data-robots")) ?? 0), 30000);
+  const liveState = await page.textContent("[data-testid=live-state]");
+  check(runRobots > 0 && runRobots <= 8 && /episode \d+ \(train/.test(liveState ?? ""), `the run's live view draws its v4 robots (${runRobots}; ${liveState})`);
+  await shot("run-live");
+
+  // The batch form: the API's message at its field, then a 1-cell grid queued.
+  await page.goto(`${base}/launch`);
+  const grid = page.locator("[data-testid=batch-form]");
+  await grid.locator("input[name=seeds]").waitFor();
+  await grid.locator("input[name=seeds]").fill("0");
+  expected.push(/status of 422/);
+  await grid.locator("button[type=submit]").click();
+  const gridErr = grid.locator(".field-error").first();
+  await gridErr.waitFor({ timeout: 10000 });
+  check((await gridErr.getAttribute("data-field")) === "seeds", `the batch form shows the API's message at seeds (${await gridErr.textContent()})`);
+  await grid.locator("input[name=seeds]").fill("1");
+  await grid.locator("input[name=episodes]").fill("5");
+  await grid.locator("button[type=submit]").click();
+  const queued = await until(async () => (await grid.locator(".result").textContent()) ?? "", 10000);
+  const batchId = Number(/Batch (\d+)/.exec(queued)?.[1] ?? 0);
+  check(batchId > 0 && /1 runs queued/.test(queued), `a 1-cell batch is queued from the grid form (${queued})`);
+  if (batchId) await api(`/batches/${batchId}/stop`, {});
+
   // The run's curve grows over /ws/runs/{id}.
+  await page.goto(`${base}/runs`);
   await page.click(`tr[data-run="${runId}"] a[href="/runs/${runId}"]`);
   await page.waitForSelector("[data-testid=curve] canvas");
   const points = async () => Number((await page.getAttribute("[data-testid=curve]", "data-points")) ?? 0);

@@ -65,6 +65,7 @@ export function battlesView(root: HTMLElement): () => void {
       const page = await get<Page<Battle>>("/battles?limit=100");
       if (!alive) return;
       note.textContent = page.total ? `${page.total} battles` : "No battles yet.";
+      table.hidden = page.total === 0;
       fill(
         table,
         h("thead", {}, h("tr", {}, ["id", "blue", "scale", "seed", "status", "episodes", ""].map((t) => h("th", {}, t)))),

@@ -81,7 +81,9 @@ export function replayView(root: HTMLElement, params: Record<string, string>): (
       speed.addEventListener("change", () => (clock.speed = Number(speed.value)));
       timeline.addEventListener("input", () => clock.seek(Number(timeline.value)));
       onKey = (e: KeyboardEvent) => {
-        if ((e.target as HTMLElement).tagName === "INPUT" && (e.target as HTMLInputElement).type !== "range") return;
+        // Keys typed into a field, or that a focused button or select handles itself, are theirs.
+        const t = e.target as HTMLElement;
+        if (["BUTTON", "SELECT", "TEXTAREA"].includes(t.tagName) || (t.tagName === "INPUT" && (t as HTMLInputElement).type !== "range")) return;
         if (e.key === " ") {
           e.preventDefault();
           play.click();

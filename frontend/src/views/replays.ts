@@ -19,6 +19,7 @@ export function replaysView(root: HTMLElement): void {
   get<Page<ReplayInfo>>(`/replays?${filter}`)
     .then((page) => {
       note.textContent = page.total ? `${page.items.length} of ${page.total} replays` : "No replays yet: a run saves every k-th training episode, a battle every episode.";
+      table.hidden = page.items.length === 0;
       fill(
         table,
         h("thead", {}, h("tr", {}, ["id", "kind", "of", "episode", "scale", "seed", "steps", "outcome", "size"].map((t) => h("th", {}, t)))),

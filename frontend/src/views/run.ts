@@ -24,6 +24,7 @@ export function runView(root: HTMLElement, params: Record<string, string>): () =
   let alpha = 0.9;
   let pending = 0;
   let runFetched = 0;
+  let resize: ResizeObserver | null = null;
 
   const title = h("h1", {}, `Run #${id}`);
   const facts = h("div.facts", { "data-testid": "run-facts" });
@@ -74,7 +75,7 @@ export function runView(root: HTMLElement, params: Record<string, string>): () =
     curveNote.textContent = `${returns.length} episodes${evals.length ? `, ${evals.length} evaluations` : ""}`;
     chartBox.dataset.points = String(returns.length);
     if (!plot) {
-      const width = Math.max(320, chartBox.clientWidth || 800);
+      const width = Math.max(320, (chartBox.clientWidth || 816) - 16);
       plot = new uPlot(
         {
           width,
@@ -91,6 +92,8 @@ export function runView(root: HTMLElement, params: Record<string, string>): () =
         data as uPlot.AlignedData,
         chartBox,
       );
+      resize = new ResizeObserver(() => plot?.setSize({ width: Math.max(320, chartBox.clientWidth - 16), height: 320 }));
+      resize.observe(chartBox);
     } else {
       plot.setData(data as uPlot.AlignedData);
     }
@@ -155,6 +158,7 @@ export function runView(root: HTMLElement, params: Record<string, string>): () =
     alive = false;
     if (pending) cancelAnimationFrame(pending);
     ws?.close();
+    resize?.disconnect();
     plot?.destroy();
   };
 }

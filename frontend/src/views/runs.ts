@@ -111,6 +111,7 @@ export function runsView(root: HTMLElement): () => void {
       const page = await get<Page<Run>>(`/runs?${toQuery(state)}`);
       if (!alive) return;
       fill(table, header(), h("tbody", {}, page.items.map(row)));
+      table.hidden = page.total === 0 && !state.status && !state.method && !state.scenario && !state.seed && !state.batch;
       status.textContent = page.total === 0 ? "No runs yet: launch one." : `${page.items.length} of ${page.total} runs`;
     } catch (e) {
       if (!alive) return;
