@@ -45,6 +45,27 @@ async function until(fn, ms, every = 200) {
   }
 }
 
+/** Frame times of the page's requestAnimationFrame over `count` frames: p50 and p99, ms. */
+async function measureFrames(page, count = 240) {
+  const t = await page.evaluate(
+    (n) =>
+      new Promise((ok) => {
+        const d = [];
+        let last = performance.now();
+        const f = (now) => {
+          d.push(now - last);
+          last = now;
+          if (d.length < n) requestAnimationFrame(f);
+          else ok(d.sort((a, b) => a - b));
+        };
+        requestAnimationFrame(f);
+      }),
+    count,
+  );
+  const q = (p) => t[Math.min(t.length - 1, Math.floor(p * t.length))];
+  return { p50: q(0.5), p99: q(0.99) };
+}
+
 for (const [path, what] of [
   [BIN, "the release binary (cargo build --release -p swarm)"],
   [CHROMIUM, "Chromium (apt-get install -y chromium)"],
@@ -257,25 +278,21 @@ try {
     return { blue, red };
   });
   check(colours.blue > 200 && colours.red > 200, `the arena has blue and red robots in its pixels (${colours.blue} blue, ${colours.red} red)`);
-  const frameTimes = await page.evaluate(
-    () =>
-      new Promise((ok) => {
-        const t = [];
-        let last = performance.now();
-        const f = (now) => {
-          t.push(now - last);
-          last = now;
-          if (t.length < 180) requestAnimationFrame(f);
-          else ok(t.sort((a, b) => a - b));
-        };
-        requestAnimationFrame(f);
-      }),
-  );
-  const q = (p) => frameTimes[Math.min(frameTimes.length - 1, Math.floor(p * frameTimes.length))].toFixed(1);
-  console.log(`     live v12 frame times: p50 ${q(0.5)} ms, p99 ${q(0.99)} ms (headless)`);
+  const v12 = await measureFrames(page);
+  console.log(`     live v12 frame times: p50 ${v12.p50.toFixed(1)} ms, p99 ${v12.p99.toFixed(1)} ms (headless)`);
   await page.locator(".toolbar input[type=checkbox]").nth(2).check();
   await page.waitForTimeout(300);
   await shot("live");
+
+  // V50 (100 robots), sectors and labels on: the live view still draws at 60 fps.
+  const big = await api("/battles", { scenario: "v50", blue: "expert", seed: 0, episodes: 1, pace: true });
+  await page.goto(`${base}/battles/${big.body.id}/live`);
+  const robots50 = await until(async () => Number((await page.getAttribute("[data-testid=arena]", "data-robots")) ?? 0), 60000);
+  await page.locator(".toolbar input[type=checkbox]").nth(2).check();
+  const v50 = await measureFrames(page);
+  check(robots50 === 100 && v50.p50 < 18, `the live view of v50 draws 100 robots at 60 fps (p50 ${v50.p50.toFixed(1)} ms, p99 ${v50.p99.toFixed(1)} ms)`);
+  await shot("live-v50");
+  await api(`/battles/${big.body.id}/stop`, {});
 
   // A replay plays, steps, scrubs and jumps from its event log.
   const list = await until(async () => {
