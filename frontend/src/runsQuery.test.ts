@@ -2,7 +2,7 @@
 
 import { describe, expect, it } from "vitest";
 import { matchRoute } from "./router";
-import { defaultState, parseState, toggleSort, toQuery } from "./runsQuery";
+import { defaultState, groupRuns, parseState, stat, toggleSort, toQuery } from "./runsQuery";
 import { duration, pct, progress } from "./format";
 
 describe("runs query", () => {
@@ -54,5 +54,28 @@ describe("formatting", () => {
     expect(pct(null)).toBe("");
     expect(progress(5, 20)).toBe(0.25);
     expect(progress(3, 0)).toBe(0);
+  });
+});
+
+describe("groups", () => {
+  const run = (method: string, scenario: string, win_rate: number | null, return_recent: number | null) => ({ method, scenario, win_rate, return_recent });
+  it("computes mean and sample std of the values present", () => {
+    expect(stat([1, 3, null])).toEqual({ n: 2, mean: 2, std: Math.SQRT2 });
+    expect(stat([5])).toEqual({ n: 1, mean: 5, std: null });
+    expect(stat([null])).toEqual({ n: 0, mean: null, std: null });
+  });
+
+  it("groups by method and scale, scales in numeric order", () => {
+    const rows = [run("ours", "v12", 0.5, 1), run("ours", "v4", 0.2, 2), run("qmix", "v4", null, null), run("ours", "v4", 0.4, 4)];
+    const g = groupRuns(rows, "method,scenario");
+    expect(g.map((x) => [x.key, x.rows.length])).toEqual([
+      ["ours · v4", 2],
+      ["ours · v12", 1],
+      ["qmix · v4", 1],
+    ]);
+    expect(g[0].winRate.mean).toBeCloseTo(0.3);
+    expect(g[0].ret.mean).toBe(3);
+    expect(groupRuns(rows, "scenario").map((x) => x.key)).toEqual(["v4", "v12"]);
+    expect(groupRuns(rows, "")).toHaveLength(1);
   });
 });

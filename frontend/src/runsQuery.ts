@@ -65,3 +65,44 @@ export function toQuery(s: RunsState, limit = 500): string {
 export function toggleSort(s: RunsState, key: string): RunsState {
   return s.sort === key ? { ...s, desc: !s.desc } : { ...s, sort: key, desc: false };
 }
+
+/** How the table groups its rows. */
+export type GroupBy = "" | "method" | "scenario" | "method,scenario";
+
+export interface Stat {
+  n: number;
+  mean: number | null;
+  /** Sample standard deviation (n - 1); null below two values. */
+  std: number | null;
+}
+
+/** Mean and sample std of the non-null values. */
+export function stat(values: (number | null)[]): Stat {
+  const v = values.filter((x): x is number => x !== null && Number.isFinite(x));
+  if (v.length === 0) return { n: 0, mean: null, std: null };
+  const mean = v.reduce((a, b) => a + b, 0) / v.length;
+  const std = v.length > 1 ? Math.sqrt(v.reduce((a, b) => a + (b - mean) ** 2, 0) / (v.length - 1)) : null;
+  return { n: v.length, mean, std };
+}
+
+export interface Group<R> {
+  key: string;
+  rows: R[];
+  winRate: Stat;
+  ret: Stat;
+}
+
+/** Rows grouped by method and/or scale (groups in key order, rows in their order), with per-group statistics across seeds. */
+export function groupRuns<R extends { method: string; scenario: string; win_rate: number | null; return_recent: number | null }>(rows: R[], by: GroupBy): Group<R>[] {
+  if (!by) return [{ key: "", rows, winRate: stat(rows.map((r) => r.win_rate)), ret: stat(rows.map((r) => r.return_recent)) }];
+  const keyOf = (r: R) => by.split(",").map((k) => r[k as "method" | "scenario"]).join(" · ");
+  const groups = new Map<string, R[]>();
+  for (const r of rows) {
+    const k = keyOf(r);
+    groups.set(k, [...(groups.get(k) ?? []), r]);
+  }
+  const scaleOrder = (k: string) => k.replace(/v(\d+)/g, (_, d: string) => `v${d.padStart(3, "0")}`);
+  return [...groups.entries()]
+    .sort(([a], [b]) => scaleOrder(a).localeCompare(scaleOrder(b)))
+    .map(([key, rs]) => ({ key, rows: rs, winRate: stat(rs.map((r) => r.win_rate)), ret: stat(rs.map((r) => r.return_recent)) }));
+}

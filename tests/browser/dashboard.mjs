@@ -213,6 +213,11 @@ try {
   check(gone, "sorting by seed and filtering by status finished (the running run leaves the table)");
   await page.selectOption("select[name=status]", "");
   await page.locator(`tr[data-run="${runId}"]`).waitFor({ timeout: 5000 });
+  await page.selectOption("select[name=group]", "method,scenario");
+  const groupRow = page.locator('tr.group[data-group="ours · v4"]');
+  await groupRow.waitFor({ timeout: 5000 }).catch(() => undefined);
+  check(/1 runs/.test((await groupRow.textContent().catch(() => "")) ?? ""), "grouping by method and scale gives the group ours · v4 with its run");
+  await shot("runs-grouped");
 
   // The live view of the training run shows its episodes in progress.
   await page.goto(`${base}/runs/${runId}/live`);

@@ -5,10 +5,24 @@
 import { ApiError, get, post, type Page, type Preset, type Run, type Scenarios } from "../api";
 import { fill, h } from "../dom";
 import { duration, num, pct, progress } from "../format";
-import { COLUMNS, parseState, STATUSES, toggleSort, toQuery, type RunsState } from "../runsQuery";
+import { COLUMNS, groupRuns, parseState, STATUSES, toggleSort, toQuery, type GroupBy, type RunsState, type Stat } from "../runsQuery";
+
+const GROUPS: [GroupBy, string][] = [
+  ["", "no grouping"],
+  ["method", "group by method"],
+  ["scenario", "group by scale"],
+  ["method,scenario", "group by method and scale"],
+];
+
+/** A group's statistic across its runs: mean ± std (n). */
+function across(s: Stat, f: (x: number) => string): string {
+  if (s.mean === null) return "";
+  return `${f(s.mean)}${s.std === null ? "" : ` ± ${f(s.std)}`} (n=${s.n})`;
+}
 
 export function runsView(root: HTMLElement): () => void {
   let state: RunsState = parseState(location.search);
+  let group: GroupBy = GROUPS.find(([g]) => g === new URLSearchParams(location.search).get("group"))?.[0] ?? "";
   let timer = 0;
   let alive = true;
   const table = h("table.runs", { "data-testid": "runs" });
@@ -35,6 +49,16 @@ export function runsView(root: HTMLElement): () => void {
     return i;
   };
 
+  function groupSelect(): HTMLSelectElement {
+    const s = h("select", { name: "group", "aria-label": "group" }, GROUPS.map(([g, label]) => h("option", { value: g }, label)));
+    s.value = group;
+    s.addEventListener("change", () => {
+      group = s.value as GroupBy;
+      update();
+    });
+    return s;
+  }
+
   async function loadFilters(): Promise<void> {
     const [presets, sc] = await Promise.all([get<Preset[]>("/presets"), get<Scenarios>("/scenarios")]);
     if (!alive) return;
@@ -45,6 +69,7 @@ export function runsView(root: HTMLElement): () => void {
       select("scenario", sc.scenarios.map((s) => s.name), "scale"),
       input("seed", "seed"),
       input("batch", "batch"),
+      groupSelect(),
     );
   }
 
@@ -110,7 +135,28 @@ export function runsView(root: HTMLElement): () => void {
     try {
       const page = await get<Page<Run>>(`/runs?${toQuery(state)}`);
       if (!alive) return;
-      fill(table, header(), h("tbody", {}, page.items.map(row)));
+      const groups = groupRuns(page.items, group);
+      fill(
+        table,
+        header(),
+        groups.map((g) =>
+          h(
+            "tbody",
+            {},
+            group
+              ? h(
+                  "tr.group",
+                  { "data-group": g.key },
+                  h("td", { colspan: 6 }, h("b", {}, g.key), ` ${g.rows.length} runs`),
+                  h("td.num", { title: "mean ± std across the group's runs" }, across(g.winRate, (x) => pct(x))),
+                  h("td.num", { title: "mean ± std across the group's runs" }, across(g.ret, (x) => num(x))),
+                  h("td", { colspan: 2 }),
+                )
+              : null,
+            g.rows.map(row),
+          ),
+        ),
+      );
       table.hidden = page.total === 0 && !state.status && !state.method && !state.scenario && !state.seed && !state.batch;
       status.textContent = page.total === 0 ? "No runs yet: launch one." : `${page.items.length} of ${page.total} runs`;
     } catch (e) {
@@ -121,7 +167,7 @@ export function runsView(root: HTMLElement): () => void {
   }
 
   function update(): void {
-    history.replaceState(null, "", `/runs?${toQuery(state, 0)}`);
+    history.replaceState(null, "", `/runs?${toQuery(state, 0)}${group ? `&group=${group}` : ""}`);
     void refresh();
   }
 
