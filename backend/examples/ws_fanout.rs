@@ -30,7 +30,10 @@ async fn main() {
     let seconds: f64 = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(60.0);
     let mut tasks = Vec::new();
     for c in 0..clients {
-        let url = format!("ws://{addr}/ws/{kind}/{}/live?speed=1", runs[c % runs.len()]);
+        let url = format!(
+            "ws://{addr}/ws/{kind}/{}/live?speed=1",
+            runs[c % runs.len()]
+        );
         tasks.push(tokio::spawn(async move {
             let (mut ws, _) = tokio_tungstenite::connect_async(&url)
                 .await

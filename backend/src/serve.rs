@@ -251,7 +251,9 @@ async fn serve(
         max_ws: args.max_ws as usize,
         shutdown: cancel.clone(),
         openapi: Arc::new(OnceLock::new()),
+        lists: Arc::default(),
     };
+    state.follow_changes();
     let listener = tokio::net::TcpListener::bind(args.addr)
         .await
         .map_err(|e| CliError::Input(format!("--addr {}: {e}", args.addr)))?;

@@ -212,6 +212,9 @@ async fn a_run_streams_its_curve_and_matches_the_cli() {
     let dir = tmp(NAME);
     let s = Server::start(&dir.join("data"), &test_db(NAME).await);
     let c = reqwest::Client::new();
+    // The runs list is cached for a second, but a new run shows at once.
+    let (_, empty) = get(&c, &s.url("/api/v1/runs")).await;
+    assert_eq!(empty["total"], 0);
     let (code, run) = post(
         &c,
         &s.url("/api/v1/runs"),
@@ -220,6 +223,11 @@ async fn a_run_streams_its_curve_and_matches_the_cli() {
     .await;
     assert_eq!(code, 201, "{run}");
     let id = run["id"].as_i64().unwrap();
+    let (_, one) = get(&c, &s.url("/api/v1/runs")).await;
+    assert_eq!(
+        one["total"], 1,
+        "the list is not stale after a write: {one}"
+    );
     for key in [
         "id",
         "method",

@@ -7,6 +7,7 @@
 pub mod assets;
 pub mod batches;
 pub mod battles;
+pub mod cache;
 pub mod catalog;
 pub mod error;
 pub mod evaluations;
@@ -63,6 +64,8 @@ pub struct AppState {
     pub max_ws: usize,
     pub shutdown: CancellationToken,
     pub openapi: Arc<OnceLock<String>>,
+    /// Recent list responses, dropped at every run change.
+    pub lists: Arc<cache::ListCache>,
 }
 
 impl AppState {
@@ -82,6 +85,20 @@ impl AppState {
 
     pub fn changed(&self, run: i64) {
         let _ = self.events.send(run);
+    }
+
+    /// Keeps the list cache in step with the run events (local commits, jobs' and
+    /// the API's); a lagging receiver drops everything too.
+    pub fn follow_changes(&self) {
+        let (lists, mut rx) = (self.lists.clone(), self.events.subscribe());
+        tokio::spawn(async move {
+            loop {
+                match rx.recv().await {
+                    Ok(_) | Err(broadcast::error::RecvError::Lagged(_)) => lists.invalidate(),
+                    Err(broadcast::error::RecvError::Closed) => return,
+                }
+            }
+        });
     }
 }
 

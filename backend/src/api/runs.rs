@@ -5,7 +5,7 @@ use super::error::{ApiError, ApiResult, ErrorBody};
 use super::extract::{Id, Params, ValidJson};
 use super::{created, AppState, Page};
 use crate::store::runs::{Budget, CheckpointRow, Run, RunFilter, RUN_STATUSES, SORT_KEYS};
-use axum::extract::State;
+use axum::extract::{RawQuery, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -251,7 +251,16 @@ pub async fn create_run(
            ("seed" = Option<i64>, Query), ("batch" = Option<i64>, Query), ("origin" = Option<String>, Query),
            ("sort" = Option<String>, Query), ("limit" = Option<i64>, Query), ("offset" = Option<i64>, Query)),
     responses((status = 200, body = Page<Run>), (status = "4XX", body = ErrorBody)))]
-pub async fn list_runs(State(st): State<AppState>, p: Params) -> ApiResult<Json<Page<Run>>> {
+pub async fn list_runs(
+    State(st): State<AppState>,
+    RawQuery(query): RawQuery,
+    p: Params,
+) -> ApiResult<Response> {
+    let cache_key = format!("runs?{}", query.unwrap_or_default());
+    if let Some(body) = st.lists.get(&cache_key) {
+        return Ok(json_body(body));
+    }
+    let version = st.lists.version();
     p.only(&[
         "status", "method", "scenario", "seed", "batch", "origin", "sort", "limit", "offset",
     ])?;
@@ -298,12 +307,23 @@ pub async fn list_runs(State(st): State<AppState>, p: Params) -> ApiResult<Json<
         offset,
     };
     let (items, total) = st.store.runs(&filter).await?;
-    Ok(Json(Page {
+    let page = Page {
         items,
         total,
         limit,
         offset,
-    }))
+    };
+    let body = axum::body::Bytes::from(serde_json::to_vec(&page).map_err(ApiError::internal)?);
+    st.lists.put(cache_key, version, body.clone());
+    Ok(json_body(body))
+}
+
+fn json_body(body: axum::body::Bytes) -> Response {
+    (
+        [(axum::http::header::CONTENT_TYPE, "application/json")],
+        body,
+    )
+        .into_response()
 }
 
 pub async fn get_run_or_404(st: &AppState, id: i64) -> ApiResult<Run> {
