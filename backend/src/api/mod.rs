@@ -249,7 +249,12 @@ async fn guard(State(st): State<AppState>, req: Request, next: Next) -> Response
             .into_response();
         }
     }
-    next.run(req).await
+    let resp = next.run(req).await;
+    // A write may have changed any list (a new run, a stop, a delete).
+    if write {
+        st.lists.invalidate();
+    }
+    resp
 }
 
 /// The whole app: routes, state and layers; and the OpenAPI document as JSON.

@@ -37,7 +37,7 @@ pub async fn list_replays(State(st): State<AppState>, p: Params) -> ApiResult<Js
         battle: p.opt_int("battle", 1, i64::MAX)?,
         kind,
         scenario: p.str("scenario").map(str::to_string),
-        seed: p.opt_int("seed", 0, i64::MAX)?,
+        seed: seed_param(&p)?,
         limit,
         offset,
     };
@@ -48,6 +48,21 @@ pub async fn list_replays(State(st): State<AppState>, p: Params) -> ApiResult<Js
         limit,
         offset,
     }))
+}
+
+/// `?seed=`: an episode's u64 seed, matched as stored (its i64 bit pattern).
+fn seed_param(p: &Params) -> ApiResult<Option<i64>> {
+    p.str("seed")
+        .map(|v| {
+            v.parse::<u64>().map(|s| s as i64).map_err(|_| {
+                ApiError::unprocessable(
+                    "invalid_type",
+                    "seed",
+                    format!("`seed={v}`: an unsigned 64-bit integer"),
+                )
+            })
+        })
+        .transpose()
 }
 
 async fn blob(st: &AppState, id: i64) -> ApiResult<Vec<u8>> {

@@ -239,6 +239,7 @@ async fn run_socket(st: AppState, id: i64, since: i64, socket: WebSocket) {
     let mut events = st.events.subscribe();
     let (mut cursor, mut eval_cursor) = (since, since);
     let mut status = String::new();
+    let mut shown_done = -1;
     loop {
         if st.shutdown.is_cancelled() {
             let _ = send(
@@ -261,8 +262,11 @@ async fn run_socket(st: AppState, id: i64, since: i64, socket: WebSocket) {
             close(&mut sink, 1000, "deleted").await;
             return;
         };
-        if run.status != status {
+        // The run again at every status change and whenever its counters moved, so
+        // a client needs no polling for episodes_done, win_rate or train_seconds.
+        if run.status != status || run.episodes_done != shown_done {
             status = run.status.clone();
+            shown_done = run.episodes_done;
             if !send(&mut sink, json!({"type": "run", "run": run}).to_string()).await {
                 return;
             }

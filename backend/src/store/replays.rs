@@ -25,7 +25,9 @@ pub struct Replay {
     pub battle_id: Option<i64>,
     /// The training episode, or the evaluation episode's index.
     pub episode: i64,
-    pub seed: i64,
+    /// The episode's env seed, a full u64 (stored as its i64 bit pattern); above 2^53
+    /// a JavaScript number cannot hold it exactly.
+    pub seed: u64,
     pub scenario: String,
     pub n: i64,
     pub steps: i64,
@@ -44,7 +46,7 @@ fn replay_from_row(r: &AnyRow) -> StoreResult<Replay> {
         evaluation_id: r.try_get("evaluation_id")?,
         battle_id: r.try_get("battle_id")?,
         episode: r.try_get("episode")?,
-        seed: r.try_get("seed")?,
+        seed: r.try_get::<i64, _>("seed")? as u64,
         scenario: r.try_get("scenario")?,
         n: r.try_get("n")?,
         steps: r.try_get("steps")?,
