@@ -51,6 +51,9 @@ pub struct ServeArgs {
     /// WebSocket clients at most.
     #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     pub max_ws: u64,
+    /// Do not queue the demo (a short V4 run and an expert battle) on an empty store.
+    #[arg(long)]
+    pub no_demo: bool,
     /// Print the first line as JSON: {"listening":"ADDR","pid":N}.
     #[arg(long)]
     pub json: bool,
@@ -202,6 +205,11 @@ async fn serve(
         }
     }
     sweep_orphans(&store, &data).await?;
+    if !args.no_demo && crate::submit::demo(&store).await.map_err(runtime)? {
+        tracing::info!(
+            "a new store: queued the demo, a short V4 run of `ours` and an expert battle"
+        );
+    }
     store
         .register_worker(&owner, "serve", slots as i64)
         .await

@@ -1,6 +1,7 @@
-//! What a submission puts in the store, shared by the API and the CLI on a store: a
-//! run with its train job, and a grid as a batch (a train-then-evaluate job per cell,
-//! a yardsticks job per scenario), each in the caller's transaction.
+//! What a submission puts in the store, shared by the API, the CLI on a store and the
+//! demo of a new store: a run with its train job, a grid as a batch (a
+//! train-then-evaluate job per cell, a yardsticks job per scenario), and a battle with
+//! its job, each in the caller's transaction.
 
 use crate::queue::NewJob;
 use crate::store::runs::{Budget, NewRun};
@@ -110,4 +111,82 @@ pub async fn grid(
         run(store, tx, &r).await?;
     }
     Ok(batch)
+}
+
+/// A battle to queue: `blue` expert, random, chase, rule, or run (then `run`).
+pub struct BattleJob<'a> {
+    pub scenario: &'a str,
+    pub blue: &'a str,
+    pub run: Option<i64>,
+    pub seed: u64,
+    pub episodes: u64,
+    pub pace: bool,
+}
+
+/// Inserts a battle and its job (in the battle slots).
+pub async fn battle(
+    store: &Store,
+    tx: &mut Transaction<'static, Any>,
+    b: &BattleJob<'_>,
+) -> StoreResult<i64> {
+    let id = store
+        .insert_battle(tx, b.scenario, b.blue, b.run, b.seed, b.episodes, b.pace)
+        .await?;
+    let job = NewJob {
+        kind: "battle",
+        class: "battle",
+        run_id: None,
+        batch_id: None,
+        evaluation_id: None,
+        battle_id: Some(id),
+        payload: "{}".into(),
+        priority: 0,
+    };
+    store.enqueue(tx, job).await?;
+    Ok(id)
+}
+
+/// On a store with no run and no battle: a short V4 training run of `ours` and one
+/// expert battle, so that a new user sees a curve grow and a battle play at once.
+/// Returns whether it queued them.
+pub async fn demo(store: &Store) -> StoreResult<bool> {
+    use sqlx::Row;
+    let row =
+        sqlx::query("SELECT (SELECT COUNT(*) FROM runs) + (SELECT COUNT(*) FROM battles) AS n")
+            .fetch_one(&store.pool)
+            .await?;
+    if row.try_get::<i64, _>("n")? > 0 {
+        return Ok(false);
+    }
+    let overrides = vec!["train.episodes=30".to_string()];
+    let spec = RunSpec::new("ours", "v4", "paper", 0, &overrides).map_err(|e| {
+        crate::store::StoreError::Corrupt {
+            what: "demo spec",
+            message: e.to_string(),
+        }
+    })?;
+    let mut tx = store.begin().await?;
+    let job = RunJob {
+        origin: "demo",
+        batch: None,
+        spec: &spec,
+        profile: "paper",
+        overrides: &overrides,
+        final_eval: None,
+        budget: None,
+        replay_every: 5,
+        priority: 0,
+    };
+    run(store, &mut tx, &job).await?;
+    let b = BattleJob {
+        scenario: "v4",
+        blue: "expert",
+        run: None,
+        seed: 0,
+        episodes: 1,
+        pace: true,
+    };
+    battle(store, &mut tx, &b).await?;
+    tx.commit().await?;
+    Ok(true)
 }

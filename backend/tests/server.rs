@@ -22,7 +22,7 @@ struct Server {
 impl Server {
     fn start(data: &Path, extra: &[String]) -> Server {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_swarm"));
-        cmd.args(["serve", "--json", "--lease-ttl", "3", "--data"])
+        cmd.args(["serve", "--json", "--lease-ttl", "3", "--no-demo", "--data"])
             .arg(data);
         // Defaults the test did not set itself.
         for (flag, value) in [("--addr", "127.0.0.1:0"), ("--workers", "2")] {
@@ -1738,4 +1738,52 @@ async fn a_battle_plays_live_and_is_saved() {
         replays["total"], 1,
         "every battle episode is saved: {replays}"
     );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_new_store_gets_the_demo_once() {
+    const NAME: &str = "demo";
+    let dir = tmp(NAME);
+    let data = dir.join("data");
+    let db = test_db(NAME).await;
+    // `Server::start` passes --no-demo; this server is started the way a user starts it.
+    let start = |extra: &[String]| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_swarm"));
+        cmd.args(["serve", "--json", "--addr", "127.0.0.1:0", "--data"])
+            .arg(&data)
+            .args(extra);
+        cmd.stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .env("RUST_LOG", "warn");
+        let mut child = cmd.spawn().unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let v: Value = serde_json::from_str(&line).unwrap();
+        Server {
+            child,
+            addr: v["listening"].as_str().unwrap().to_string(),
+        }
+    };
+    let mut s = start(&db);
+    let c = reqwest::Client::new();
+    let (_, runs) = get(&c, &s.url("/api/v1/runs")).await;
+    assert_eq!(runs["total"], 1, "{runs}");
+    assert_eq!(runs["items"][0]["origin"], "demo");
+    assert_eq!(runs["items"][0]["scenario"], "v4");
+    let (_, battles) = get(&c, &s.url("/api/v1/battles")).await;
+    assert_eq!(battles["total"], 1, "{battles}");
+    assert_eq!(battles["items"][0]["blue"], "expert");
+    // The curve starts growing within the minute the issue allows.
+    let id = runs["items"][0]["id"].as_i64().unwrap();
+    wait_run(&c, &s, id, 60, |r| {
+        r["episodes_done"].as_i64().unwrap_or(0) >= 1
+    })
+    .await;
+    assert_eq!(s.terminate(), Some(0));
+    // A store with runs gets no second demo.
+    let s = start(&db);
+    let (_, runs) = get(&c, &s.url("/api/v1/runs")).await;
+    assert_eq!(runs["total"], 1, "{runs}");
 }

@@ -81,7 +81,7 @@ mkdirSync(SHOTS, { recursive: true });
 const serverLog = createWriteStream(join(tmp, "server.log"));
 
 // The server: its first stdout line is {"listening":"ADDR","pid":N}.
-const server = spawn(BIN, ["serve", "--addr", "127.0.0.1:0", "--json", "--data", join(tmp, "data")], {
+const server = spawn(BIN, ["serve", "--addr", "127.0.0.1:0", "--json", "--no-demo", "--data", join(tmp, "data")], {
   stdio: ["ignore", "pipe", "pipe"],
   env: { ...process.env, HOME: join(tmp, "home"), XDG_DATA_HOME: join(tmp, "xdg-data") },
 });

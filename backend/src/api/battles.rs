@@ -6,7 +6,6 @@ use super::error::{ApiError, ApiResult, ErrorBody};
 use super::extract::{Id, Params, ValidJson};
 use super::runs::{check_range, check_scenario, MAX_SEED};
 use super::{created, AppState, Page};
-use crate::queue::NewJob;
 use crate::store::battles::Battle;
 use axum::extract::State;
 use axum::http::StatusCode;
@@ -80,21 +79,15 @@ pub async fn create_battle(
     check_scenario("scenario", &scenario)?;
     let pace = b.pace.unwrap_or(true);
     let mut tx = st.store.begin().await?;
-    let id = st
-        .store
-        .insert_battle(&mut tx, &scenario, &blue, run, b.seed, b.episodes, pace)
-        .await?;
-    let job = NewJob {
-        kind: "battle",
-        class: "battle",
-        run_id: None,
-        batch_id: None,
-        evaluation_id: None,
-        battle_id: Some(id),
-        payload: "{}".into(),
-        priority: 0,
+    let job = crate::submit::BattleJob {
+        scenario: &scenario,
+        blue: &blue,
+        run,
+        seed: b.seed,
+        episodes: b.episodes,
+        pace,
     };
-    st.store.enqueue(&mut tx, job).await?;
+    let id = crate::submit::battle(&st.store, &mut tx, &job).await?;
     tx.commit().await?;
     st.wake();
     let battle = st
