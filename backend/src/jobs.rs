@@ -255,28 +255,25 @@ fn protocol_eval(
     seeds: Seeds,
     control: &JobControl,
 ) -> Result<Option<(i64, EvalReport, Replays)>, JobError> {
-    let id = ctx.rt.block_on(async {
-        let mut tx = ctx.store.begin().await?;
-        let id = ctx
-            .store
-            .insert_evaluation(
-                &mut tx,
-                crate::store::evaluations::NewEvaluation {
-                    run_id: Some(run),
-                    batch_id: job.batch_id,
-                    purpose: "protocol",
-                    policy: "run",
-                    scenario: &trainer.spec.scenario,
-                    seeds: &seeds,
-                    layout: "fresh",
-                    record: "first_batch",
-                    status: "running",
-                },
-            )
-            .await?;
-        tx.commit().await?;
-        Ok::<i64, JobError>(id)
-    })?;
+    // Fenced like every write: a holder that lost its lease leaves no evaluation row.
+    let mut id = 0;
+    let new = crate::store::evaluations::NewEvaluation {
+        run_id: Some(run),
+        batch_id: job.batch_id,
+        purpose: "protocol",
+        policy: "run",
+        scenario: &trainer.spec.scenario,
+        seeds: &seeds,
+        layout: "fresh",
+        record: "first_batch",
+        status: "running",
+    };
+    if !fenced!(ctx, job, store, tx => {
+        id = store.insert_evaluation(&mut tx, new).await?;
+    })? {
+        control.raise(Flag::LeaseLost);
+        return Ok(None);
+    }
     let mut replays = Vec::new();
     let mut on_rec = |k: u64, rec: Recording| -> Result<(), LearnError> {
         if control.flag() != Flag::Go {

@@ -21,6 +21,7 @@ mod store;
 mod submit;
 mod train;
 mod worker;
+mod worker_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -40,6 +41,8 @@ struct Cli {
 enum Command {
     /// The dashboard's API and WebSockets on 127.0.0.1:8080, with the store and a worker pool.
     Serve(serve::ServeArgs),
+    /// Take jobs from a shared store's queue (PostgreSQL for many machines), without the HTTP side.
+    Worker(worker_cmd::WorkerArgs),
     /// Bring run folders, experiment folders and recordings into the store (the dashboard shows them).
     Import(import::ImportArgs),
     /// Play episodes of the game with a built-in blue team (expert or random) against the red expert.
@@ -167,6 +170,10 @@ fn main() -> ExitCode {
             serve::run(args)
         }
         Command::Import(args) => import::run(args),
+        Command::Worker(args) => {
+            init_tracing();
+            worker_cmd::run(args)
+        }
         Command::Sim(args) => sim::run(args),
         Command::Train(args) => train::run_train(args),
         Command::Eval(args) => train::run_eval(args),

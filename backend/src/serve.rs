@@ -8,7 +8,7 @@ use crate::api::{self, AppState, Security};
 use crate::error::CliError;
 use crate::live::Hub;
 use crate::store::Store;
-use crate::worker::{self, Ctx, Pool};
+use crate::worker::{self, Ctx};
 use clap::Args;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -59,7 +59,7 @@ pub struct ServeArgs {
     pub json: bool,
 }
 
-fn seconds(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone {
+pub(crate) fn seconds(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone {
     move |s: &str| {
         let v: f64 = s
             .parse()
@@ -225,20 +225,9 @@ async fn serve(
         ttl_ms: (args.lease_ttl * 1000.0) as i64,
         owner: owner.clone(),
     });
-    let scope = crate::queue::Scope::default();
-    let pool = (slots > 0).then(|| Pool::new(ctx.clone(), slots, "compute", scope, cancel.clone()));
-    let battles = (args.battle_slots > 0).then(|| {
-        Pool::new(
-            ctx.clone(),
-            args.battle_slots as usize,
-            "battle",
-            scope,
-            cancel.clone(),
-        )
-    });
-    for p in pool.iter().chain(&battles) {
-        tokio::spawn(p.clone().claim_loop());
-    }
+    let pools = worker::start_pools(&ctx, slots, args.battle_slots as usize, &cancel);
+    let by_class = |class: &str| pools.iter().find(|p| p.class == class).cloned();
+    let (pool, battles) = (by_class("compute"), by_class("battle"));
     let reap_every = Duration::from_secs_f64((args.lease_ttl / 3.0).clamp(0.1, 5.0));
     tokio::spawn(worker::reaper(ctx.clone(), reap_every, cancel.clone()));
     let state = AppState {
@@ -292,7 +281,7 @@ async fn serve(
     let served = tokio::spawn(async move { server.await });
     cancel.cancelled().await;
     let timeout = Duration::from_secs_f64(args.shutdown_timeout);
-    for p in pool.iter().chain(&battles) {
+    for p in &pools {
         p.shutdown(timeout).await;
     }
     let _ = store.remove_worker(&owner).await;

@@ -218,6 +218,26 @@ impl Pool {
     }
 }
 
+/// The compute pool (`slots`) and the battle pool (`battle_slots`) of a process, their
+/// claim loops started; a pool of zero slots is not made.
+pub fn start_pools(
+    ctx: &Arc<Ctx>,
+    slots: usize,
+    battle_slots: usize,
+    cancel: &CancellationToken,
+) -> Vec<Arc<Pool>> {
+    let scope = Scope::default();
+    let pools: Vec<Arc<Pool>> = [(slots, "compute"), (battle_slots, "battle")]
+        .into_iter()
+        .filter(|(n, _)| *n > 0)
+        .map(|(n, class)| Pool::new(ctx.clone(), n, class, scope, cancel.clone()))
+        .collect();
+    for p in &pools {
+        tokio::spawn(p.clone().claim_loop());
+    }
+    pools
+}
+
 /// Renews a job's lease every ttl/3 until the job ends; a lost lease or a stop
 /// request raises the job's flag.
 async fn heartbeat(ctx: Arc<Ctx>, job: i64, token: i64, control: Arc<JobControl>) {
