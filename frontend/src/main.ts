@@ -13,6 +13,7 @@ import { replaysView } from "./views/replays";
 import { liveView } from "./views/live";
 import { replayView } from "./views/replay";
 import { runView } from "./views/run";
+import { compareView } from "./views/compare";
 
 export type Cleanup = () => void;
 export type View = (root: HTMLElement, params: Record<string, string>) => Cleanup | void;
@@ -26,6 +27,7 @@ const VIEWS: Record<RouteName, View> = {
   battleLive: (root, p) => liveView(root, { kind: "battle", id: Number(p.id) }),
   replays: replaysView,
   replay: replayView,
+  compare: compareView,
 };
 
 const NAV: Partial<Record<RouteName, string>> = {
@@ -37,6 +39,7 @@ const NAV: Partial<Record<RouteName, string>> = {
   battleLive: "battles",
   replays: "replays",
   replay: "replays",
+  compare: "compare",
 };
 
 let stop: Cleanup | void;

@@ -1,7 +1,7 @@
 // Client-side routes (history API; the server sends index.html for any of them):
 // the pattern table and its matcher.
 
-export type RouteName = "runs" | "launch" | "run" | "runLive" | "battles" | "battleLive" | "replays" | "replay";
+export type RouteName = "runs" | "launch" | "run" | "runLive" | "battles" | "battleLive" | "replays" | "replay" | "compare";
 
 export const ROUTES: [RouteName, string][] = [
   ["runs", "/"],
@@ -13,6 +13,7 @@ export const ROUTES: [RouteName, string][] = [
   ["battleLive", "/battles/:id/live"],
   ["replays", "/replays"],
   ["replay", "/replays/:id"],
+  ["compare", "/compare"],
 ];
 
 export interface Match {

@@ -5,7 +5,8 @@
 // launched from the form appears and its row progresses; its curve grows over the
 // WebSocket; the live view of a battle draws robots (pixels and the draw counter);
 // a replay plays, steps, scrubs to a chosen step and jumps from its event log; the
-// Why panel shows Q-values of a learned run's robot. Screenshots go to
+// Why panel shows Q-values of a learned run's robot; the compare view draws a band for
+// 3 seeds and exports its CSV. Screenshots go to
 // target/screenshots/. Run: `cd frontend && npm run test:browser` (SWARM_BIN overrides
 // the binary; CHROMIUM the browser).
 
@@ -242,7 +243,11 @@ try {
   const queued = await until(async () => (await grid.locator(".result").textContent()) ?? "", 10000);
   const batchId = Number(/Batch (\d+)/.exec(queued)?.[1] ?? 0);
   check(batchId > 0 && /1 runs queued/.test(queued), `a 1-cell batch is queued from the grid form (${queued})`);
-  if (batchId) await api(`/batches/${batchId}/stop`, {});
+  if (batchId) {
+    await api(`/batches/${batchId}/stop`, {});
+    // A stopped batch's yardsticks job keeps the one compute slot for minutes: delete the batch.
+    await fetch(`${base}/api/v1/batches/${batchId}`, { method: "DELETE" });
+  }
 
   // The run's curve grows over /ws/runs/{id}.
   await page.goto(`${base}/runs`);
@@ -356,6 +361,48 @@ try {
     check(!hasDecisions || bars === 4, `the Why panel shows B0's Q-value per macro-action (${bars} bars)`);
     await shot("replay");
   }
+
+  // Compare: a group of 3 seeds of one method on v4 shows a band, and its CSV has a row per bucket.
+  await api(`/runs/${runId}/stop`, {});
+  const cmpRuns = [];
+  for (const seed of [0, 1, 2]) {
+    const r = await api("/runs", { method: "no_edm", scenario: "v4", seed, episodes: 10, overrides: ["train.updates_per_episode=1", "train.batch=4"] });
+    check(r.status === 201, `compare run ${seed} queued (${r.status})`);
+    cmpRuns.push(r.body.id);
+  }
+  const allDone = await until(async () => {
+    const rs = await Promise.all(cmpRuns.map((id) => api(`/runs/${id}`)));
+    return rs.every((r) => r.body.status === "finished") ? rs.map((r) => r.body) : null;
+  }, 180000, 500);
+  check(!!allDone, `the 3 compare runs finished (${allDone ? allDone.map((r) => r.episodes_done).join(", ") : "not all"} episodes)`);
+  await page.goto(`${base}/runs?method=no_edm`);
+  await page.selectOption("select[name=group]", "method,scenario");
+  const cmpLink = page.locator('tr.group[data-group="no_edm · v4"] a[data-testid=compare-group]');
+  await cmpLink.waitFor({ timeout: 10000 });
+  await cmpLink.click();
+  await page.waitForURL(/\/compare\?method=no_edm&scenario=v4/);
+  const chart = page.locator("[data-testid=compare-chart]").first();
+  await chart.locator("canvas").waitFor({ timeout: 10000 });
+  const chartBands = Number(await chart.getAttribute("data-bands"));
+  // Band pixels: the fill is no_edm's colour rgb(23,190,207) at alpha 0.18 on the transparent plot canvas.
+  const bandPx = await chart.evaluate((el) => {
+    const c = el.querySelector("canvas");
+    const px = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < px.length; i += 4) if (px[i + 3] > 25 && px[i + 3] < 70 && Math.abs(px[i] - 23) < 12 && Math.abs(px[i + 1] - 190) < 12 && Math.abs(px[i + 2] - 207) < 12) n++;
+    return n;
+  });
+  check(chartBands === 1 && bandPx > 500, `the compare view draws a band across the 3 seeds (${chartBands} band, ${bandPx} band pixels)`);
+  const [dl] = await Promise.all([page.waitForEvent("download"), page.click("[data-testid=export-csv]")]);
+  const csvText = (await import("node:fs")).readFileSync(await dl.path(), "utf8");
+  const csvRows = csvText.trim().split("\n");
+  const done = allDone ? Math.max(...allDone.map((r) => r.episodes_done)) : 0;
+  const body = csvRows.slice(1).map((l) => l.split(","));
+  const bandOk = body.every((c) => c[0] === "no_edm" && c[1] === "v4" && c[6] === "3" && Number(c[8]) <= Number(c[7]) && Number(c[7]) <= Number(c[9]));
+  check(csvRows[0] === "method,scenario,metric,band,bucket_width,episode,n,mean,lo,hi" && body.length === done && bandOk, `the CSV export has a row per episode bucket with n=3 and lo <= mean <= hi (${body.length} rows for ${done} episodes)`);
+  await page.selectOption("select[name=band]", "ci");
+  await page.waitForTimeout(200);
+  await shot("compare");
 
   check(errors.length === 0, `no console errors on any page${errors.length ? `:\n  ${errors.join("\n  ")}` : ""}`);
   await api(`/runs/${runId}/stop`, {});

@@ -5,6 +5,7 @@
 import { ApiError, get, post, type Page, type Preset, type Run, type Scenarios } from "../api";
 import { fill, h } from "../dom";
 import { duration, num, pct, progress } from "../format";
+import { navigate } from "../router";
 import { COLUMNS, groupRuns, parseState, STATUSES, toggleSort, toQuery, type GroupBy, type RunsState, type Stat } from "../runsQuery";
 
 const GROUPS: [GroupBy, string][] = [
@@ -25,6 +26,14 @@ export function runsView(root: HTMLElement): () => void {
   let group: GroupBy = GROUPS.find(([g]) => g === new URLSearchParams(location.search).get("group"))?.[0] ?? "";
   let timer = 0;
   let alive = true;
+  // Runs ticked for the compare view; kept across the table's refreshes.
+  const picked = new Set<number>();
+  const compareBtn = h("button.small", { type: "button", "data-testid": "compare-selected", disabled: true }, "compare selected");
+  compareBtn.addEventListener("click", () => navigate(`/compare?runs=${[...picked].sort((a, b) => a - b).join(",")}`));
+  const showPicked = () => {
+    compareBtn.disabled = picked.size === 0;
+    compareBtn.textContent = picked.size ? `compare ${picked.size} selected` : "compare selected";
+  };
   const table = h("table.runs", { "data-testid": "runs" });
   const status = h("p.muted", {});
   const filters = h("div.filters", {});
@@ -70,6 +79,7 @@ export function runsView(root: HTMLElement): () => void {
       input("seed", "seed"),
       input("batch", "batch"),
       groupSelect(),
+      compareBtn,
     );
   }
 
@@ -117,8 +127,29 @@ export function runsView(root: HTMLElement): () => void {
         " ",
         h("a", { href: `/replays?run=${r.id}` }, "replays"),
         active ? [" ", h("button.small", { onclick: () => void stopRun(r.id) }, "stop")] : null,
+        " ",
+        pickBox(r.id),
       ),
     );
+  }
+
+  function pickBox(id: number): HTMLElement {
+    const c = h("input", { type: "checkbox", name: "pick", value: id, checked: picked.has(id), "aria-label": `select run ${id} to compare` });
+    c.addEventListener("change", () => {
+      if (c.checked) picked.add(id);
+      else picked.delete(id);
+      showPicked();
+    });
+    return h("label.check", { title: "select to compare" }, c, "cmp");
+  }
+
+  /** The compare view of a group: its method and/or scale, within the table's batch filter. */
+  function compareHref(g: { rows: Run[] }): string {
+    const q = new URLSearchParams();
+    if (state.batch) q.set("batch", state.batch);
+    if (group.includes("method")) q.set("method", g.rows[0].method);
+    if (group.includes("scenario")) q.set("scenario", g.rows[0].scenario);
+    return `/compare?${q}`;
   }
 
   async function stopRun(id: number): Promise<void> {
@@ -150,7 +181,7 @@ export function runsView(root: HTMLElement): () => void {
                   h("td", { colspan: 6 }, h("b", {}, g.key), ` ${g.rows.length} runs`),
                   h("td.num", { title: "mean ± std across the group's runs" }, across(g.winRate, (x) => pct(x))),
                   h("td.num", { title: "mean ± std across the group's runs" }, across(g.ret, (x) => num(x))),
-                  h("td", { colspan: 2 }),
+                  h("td", { colspan: 2 }, g.rows.length ? h("a", { href: compareHref(g), "data-testid": "compare-group" }, "compare") : null),
                 )
               : null,
             g.rows.map(row),
