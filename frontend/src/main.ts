@@ -14,6 +14,7 @@ import { liveView } from "./views/live";
 import { replayView } from "./views/replay";
 import { runView } from "./views/run";
 import { compareView } from "./views/compare";
+import { sideBySideView } from "./views/sideBySide";
 
 export type Cleanup = () => void;
 export type View = (root: HTMLElement, params: Record<string, string>) => Cleanup | void;
@@ -28,6 +29,7 @@ const VIEWS: Record<RouteName, View> = {
   replays: replaysView,
   replay: replayView,
   compare: compareView,
+  sideBySide: sideBySideView,
 };
 
 const NAV: Partial<Record<RouteName, string>> = {
@@ -40,6 +42,7 @@ const NAV: Partial<Record<RouteName, string>> = {
   replays: "replays",
   replay: "replays",
   compare: "compare",
+  sideBySide: "sideBySide",
 };
 
 let stop: Cleanup | void;

@@ -1,7 +1,7 @@
 // Client-side routes (history API; the server sends index.html for any of them):
 // the pattern table and its matcher.
 
-export type RouteName = "runs" | "launch" | "run" | "runLive" | "battles" | "battleLive" | "replays" | "replay" | "compare";
+export type RouteName = "runs" | "launch" | "run" | "runLive" | "battles" | "battleLive" | "replays" | "replay" | "compare" | "sideBySide";
 
 export const ROUTES: [RouteName, string][] = [
   ["runs", "/"],
@@ -14,6 +14,7 @@ export const ROUTES: [RouteName, string][] = [
   ["replays", "/replays"],
   ["replay", "/replays/:id"],
   ["compare", "/compare"],
+  ["sideBySide", "/side-by-side"],
 ];
 
 export interface Match {

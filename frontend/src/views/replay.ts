@@ -112,6 +112,8 @@ export function replayView(root: HTMLElement, params: Record<string, string>): (
         clock.tick(now - last);
         last = now;
         panel.draw(rec.frames, clock.pos);
+        // Time from the navigation's start to the first frame drawn (read by the browser test).
+        if (!panel.canvas.dataset.firstFrameMs) panel.canvas.dataset.firstFrameMs = performance.now().toFixed(1);
         const f = clock.frame;
         if (f !== shownFrame) {
           shownFrame = f;
