@@ -6,7 +6,8 @@
 // WebSocket; the live view of a battle draws robots (pixels and the draw counter);
 // a replay plays, steps, scrubs to a chosen step and jumps from its event log; the
 // Why panel shows Q-values of a learned run's robot; the compare view draws a band for
-// 3 seeds and exports its CSV. Screenshots go to
+// 3 seeds and exports its CSV; the side-by-side view plays two policies' replays of one
+// layout in step; a V12 replay opens (navigation to first frame) in under 300 ms. Screenshots go to
 // target/screenshots/. Run: `cd frontend && npm run test:browser` (SWARM_BIN overrides
 // the binary; CHROMIUM the browser).
 
@@ -403,6 +404,56 @@ try {
   await page.selectOption("select[name=band]", "ci");
   await page.waitForTimeout(200);
   await shot("compare");
+
+  // Side by side: two policies on one layout and seed, one timeline for both arenas.
+  await page.goto(`${base}/side-by-side?a=expert&b=rule&scenario=v4&seed=3`);
+  await page.locator("[data-testid=sbs-form] button[type=submit]").click();
+  await page.waitForSelector("[data-testid=sbs-stage] [data-testid=timeline]", { timeout: 60000 });
+  const sbsFrames = async () => page.$$eval("[data-testid=sbs-stage] [data-testid=arena]", (cs) => cs.map((c) => Number(c.dataset.frame ?? -1)));
+  const sbsNote = (await page.textContent("[data-testid=sbs-note]")) ?? "";
+  check((await sbsFrames()).length === 2 && /the same layout and start/.test(sbsNote), `the side-by-side view shows two arenas of one layout (${sbsNote})`);
+  const sbsUrl = new URL(page.url());
+  const sbsBattles = (sbsUrl.searchParams.get("battles") ?? "").split(",").map(Number);
+  const sbsInfo = await Promise.all(sbsBattles.map((id) => api(`/replays?battle=${id}`)));
+  const shortest = Math.min(...sbsInfo.map((r) => r.body.items[0]?.steps ?? 0));
+  const sbsTarget = Math.max(1, Math.min(40, shortest - 2));
+  await page.locator("[data-testid=sbs-stage] [data-testid=timeline]").evaluate((el, step) => {
+    el.value = String(step);
+    el.dispatchEvent(new Event("input", { bubbles: true }));
+  }, sbsTarget);
+  await page.waitForTimeout(200);
+  const scrubbed = await sbsFrames();
+  const whereL = await page.textContent("[data-testid=where-left]");
+  const whereR = await page.textContent("[data-testid=where-right]");
+  check(scrubbed.every((f) => f === sbsTarget) && whereL === `step ${sbsTarget}` && whereR === `step ${sbsTarget}`, `scrubbing shows step ${sbsTarget} in both arenas (${scrubbed.join(", ")}; ${whereL} | ${whereR})`);
+  await page.getByRole("button", { name: "step ▶" }).click();
+  await page.waitForTimeout(100);
+  check((await sbsFrames()).every((f) => f === sbsTarget + 1), "step moves both arenas one frame on");
+  await page.click("[data-testid=sbs-stage] [data-testid=play]");
+  await page.waitForTimeout(600);
+  await page.click("[data-testid=sbs-stage] [data-testid=play]");
+  const playedF = await sbsFrames();
+  check(playedF[0] > sbsTarget + 1 && playedF[0] === playedF[1], `they play in step (${playedF.join(", ")} after play and pause)`);
+  await shot("side-by-side");
+
+  // How long a replay of a V12 episode takes to open: navigation to its first frame drawn.
+  const v12Battles = await Promise.all(["random", "expert"].map((blue) => api("/battles", { scenario: "v12", blue, seed: 5, episodes: 1, pace: false })));
+  const v12Replays = await until(async () => {
+    const rs = await Promise.all(v12Battles.map((b) => api(`/replays?battle=${b.body.id}`)));
+    return rs.every((r) => r.body.items?.length) ? rs.map((r) => r.body.items[0]) : null;
+  }, 60000, 300);
+  if (check(!!v12Replays, "the V12 battles saved their replays")) {
+    const longest = v12Replays.sort((a, b) => b.steps - a.steps)[0];
+    const times = [];
+    for (let i = 0; i < 3; i++) {
+      await page.goto(`${base}/replays/${longest.id}`);
+      await page.waitForSelector("[data-testid=arena][data-first-frame-ms]", { timeout: 10000 });
+      times.push(Number(await page.getAttribute("[data-testid=arena]", "data-first-frame-ms")));
+    }
+    const first = Math.min(...times);
+    console.log(`     replay open (${longest.steps}-step V12 episode, ${(longest.raw_bytes / 1024).toFixed(0)} KiB raw): navigation to first frame ${times.map((t) => t.toFixed(0)).join(", ")} ms`);
+    check(longest.steps >= 250 && Math.max(...times) < 300, `a ${longest.steps}-step V12 replay opens in under 300 ms (worst of 3: ${Math.max(...times).toFixed(0)} ms)`);
+  }
 
   check(errors.length === 0, `no console errors on any page${errors.length ? `:\n  ${errors.join("\n  ")}` : ""}`);
   await api(`/runs/${runId}/stop`, {});
