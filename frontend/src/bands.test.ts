@@ -67,6 +67,18 @@ describe("bands", () => {
     expect(b[3]).toEqual({ n: 1, mean: 6, lo: null, hi: null });
   });
 
+  it("puts methods of different lengths on one shared grid", () => {
+    const long = run(1, Array.from({ length: 1000 }, (_, i) => i), 1000);
+    const short = run(1, [1, 1, 1, 1], 4);
+    const w = commonWidth([long, short], 100);
+    expect(w).toBe(10);
+    const a = align([short], 100, 0, w);
+    expect(a.width).toBe(10);
+    expect(a.episode).toEqual([0]);
+    expect(a.values[0]).toEqual([1]);
+    expect(align([long], 100, 0, w).values[0][1]).toBe(14.5);
+  });
+
   it("smooths each run by an EMA before the statistics", () => {
     const a = align([run(1, [0, 10], 2)], 100, 0.5);
     expect(a.values[0][0]).toBe(0);

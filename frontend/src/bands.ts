@@ -103,9 +103,12 @@ export interface Aligned {
   values: (number | null)[][];
 }
 
-/** Runs of different lengths on one grid of buckets, each smoothed by an EMA (weight `alpha` on the past) over its own buckets. */
-export function align(runs: RunBuckets[], points: number, alpha = 0): Aligned {
-  const width = commonWidth(runs, points);
+/**
+ * Runs of different lengths on one grid of buckets, each smoothed by an EMA (weight
+ * `alpha` on the past) over its own buckets. `width` fixes the grid (a panel's methods
+ * share one, from `commonWidth` over all their runs); else it is these runs' own.
+ */
+export function align(runs: RunBuckets[], points: number, alpha = 0, width = commonWidth(runs, points)): Aligned {
   const per = runs.map((r) => rebucket(r, width));
   const len = Math.max(0, ...per.map((p) => p.length));
   const values = per.map((p) => {

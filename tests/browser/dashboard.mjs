@@ -6,9 +6,9 @@
 // WebSocket; the live view of a battle draws robots (pixels and the draw counter);
 // a replay plays, steps, scrubs to a chosen step and jumps from its event log; the
 // Why panel shows Q-values of a learned run's robot; the compare view draws a band for
-// 3 seeds and exports its CSV; the side-by-side view plays two policies' replays of one
-// layout in step; a V12 replay opens (navigation to first frame) in under 300 ms. Screenshots go to
-// target/screenshots/. Run: `cd frontend && npm run test:browser` (SWARM_BIN overrides
+// 3 seeds (selected runs and a group open it) and exports its CSV and a PNG; the
+// side-by-side view plays two policies' replays of one layout in step; a V12 replay
+// opens (navigation to first frame) in under 300 ms. Screenshots go to target/screenshots/. Run: `cd frontend && npm run test:browser` (SWARM_BIN overrides
 // the binary; CHROMIUM the browser).
 
 import { spawn } from "node:child_process";
@@ -377,6 +377,15 @@ try {
   }, 180000, 500);
   check(!!allDone, `the 3 compare runs finished (${allDone ? allDone.map((r) => r.episodes_done).join(", ") : "not all"} episodes)`);
   await page.goto(`${base}/runs?method=no_edm`);
+  // Two ticked runs -> the compare view of those runs.
+  for (const id of cmpRuns.slice(0, 2)) await page.locator(`tr[data-run="${id}"] input[name=pick]`).check();
+  await page.click("[data-testid=compare-selected]");
+  await page.waitForURL(/\/compare\?runs=/);
+  const picked = page.locator("[data-testid=compare-chart]").first();
+  await picked.locator("canvas").waitFor({ timeout: 10000 });
+  const pickedLegend = (await picked.locator(".u-legend").textContent()) ?? "";
+  check(new URL(page.url()).searchParams.get("runs") === cmpRuns.slice(0, 2).join(",") && /no_edm \(2 seeds\)/.test(pickedLegend), `two selected runs open the compare view of those runs (${new URL(page.url()).search}; ${pickedLegend.trim()})`);
+  await page.goto(`${base}/runs?method=no_edm`);
   await page.selectOption("select[name=group]", "method,scenario");
   const cmpLink = page.locator('tr.group[data-group="no_edm · v4"] a[data-testid=compare-group]');
   await cmpLink.waitFor({ timeout: 10000 });
@@ -401,6 +410,10 @@ try {
   const body = csvRows.slice(1).map((l) => l.split(","));
   const bandOk = body.every((c) => c[0] === "no_edm" && c[1] === "v4" && c[6] === "3" && Number(c[8]) <= Number(c[7]) && Number(c[7]) <= Number(c[9]));
   check(csvRows[0] === "method,scenario,metric,band,bucket_width,episode,n,mean,lo,hi" && body.length === done && bandOk, `the CSV export has a row per episode bucket with n=3 and lo <= mean <= hi (${body.length} rows for ${done} episodes)`);
+  const [pngDl] = await Promise.all([page.waitForEvent("download"), page.click("[data-testid=export-png]")]);
+  const png = (await import("node:fs")).readFileSync(await pngDl.path());
+  await pngDl.saveAs(join(SHOTS, "compare-export.png"));
+  check(png.subarray(1, 4).toString() === "PNG" && png.length > 5000 && /\.png$/.test(pngDl.suggestedFilename()), `the chart exports as PNG (${pngDl.suggestedFilename()}, ${png.length} bytes)`);
   await page.selectOption("select[name=band]", "ci");
   await page.waitForTimeout(200);
   await shot("compare");

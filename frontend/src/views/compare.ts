@@ -7,7 +7,7 @@
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import { ApiError, get, type Batch, type Page, type Preset, type Run, type Scenarios } from "../api";
-import { align, bands, toCsv, type BandKind, type BandPoint, type RunBuckets } from "../bands";
+import { align, bands, commonWidth, toCsv, type BandKind, type BandPoint, type RunBuckets } from "../bands";
 import { methodColour, methodOrder, panels, parseSelection, scaleOrder, selectionQuery, type Panel, type Selection } from "../compareSel";
 import { fill, h } from "../dom";
 import { num, pct } from "../format";
@@ -203,10 +203,16 @@ export function compareView(root: HTMLElement): () => void {
   }
 
   function panelData(p: Panel): { method: string; width: number; episode: number[]; band: BandPoint[]; seeds: number }[] {
+    const of = (m: string) =>
+      runs
+        .filter((r) => r.method === m && r.scenario === p.scenario)
+        .map((r) => curves.get(r.id)?.[metric])
+        .filter((s): s is RunBuckets => !!s && s.episode.length > 0);
+    // One grid for the whole panel, so every method's line has a value at every bucket it reached.
+    const width = commonWidth(p.methods.flatMap(of), POINTS);
     return p.methods.map((m) => {
-      const rs = runs.filter((r) => r.method === m && r.scenario === p.scenario);
-      const series = rs.map((r) => curves.get(r.id)?.[metric]).filter((s): s is RunBuckets => !!s && s.episode.length > 0);
-      const a = align(series, POINTS, alpha);
+      const series = of(m);
+      const a = align(series, POINTS, alpha, width);
       return { method: m, width: a.width, episode: a.episode, band: bands(a, kind), seeds: series.length };
     });
   }
@@ -281,7 +287,11 @@ export function compareView(root: HTMLElement): () => void {
       box.querySelectorAll<HTMLElement>(".u-legend tr.u-series").forEach((tr) => {
         if (/ (lo|hi)$/.test(tr.textContent?.trim() ?? "")) tr.style.display = "none";
       });
-      png.addEventListener("click", () => exportPng(plot, title, `${p.scenario}-fig${p.figure}-${metric}.png`));
+      const legend = [
+        ...data.map((d) => ({ label: `${d.method} (${d.seeds} seed${d.seeds === 1 ? "" : "s"})`, colour: methodColour(d.method) })),
+        ...refs.map((r) => ({ label: `${r.name} ${metric === "win" ? pct(r.value) : num(r.value)}`, colour: "#475569", dash: YARD_DASH[r.name] ?? [2, 4] })),
+      ];
+      png.addEventListener("click", () => exportPng(plot, title, legend, `${p.scenario}-fig${p.figure}-${metric}.png`));
       plots.push(plot);
     }
     charts.dataset.bands = String(bandsDrawn);
@@ -352,10 +362,9 @@ function download(blob: Blob, name: string): void {
 }
 
 /** The chart's canvas on white with its title and legend, as a PNG download. */
-function exportPng(plot: uPlot, title: string, name: string): void {
+function exportPng(plot: uPlot, title: string, items: { label: string; colour: string; dash?: number[] }[], name: string): void {
   const src = plot.ctx.canvas;
   const dpr = src.width / Math.max(1, plot.width);
-  const items = plot.series.slice(1).filter((s) => s.stroke !== "transparent" && typeof s.label === "string");
   const lineH = 16 * dpr;
   const out = document.createElement("canvas");
   out.width = src.width;
@@ -371,14 +380,16 @@ function exportPng(plot: uPlot, title: string, name: string): void {
   items.forEach((s, i) => {
     const x = 8 * dpr + (i % 3) * (out.width / 3);
     const y = src.height + 28 * dpr + Math.floor(i / 3) * lineH + 12 * dpr;
-    ctx.strokeStyle = typeof s.stroke === "string" ? s.stroke : "#000";
+    ctx.strokeStyle = s.colour;
     ctx.lineWidth = 2 * dpr;
+    ctx.setLineDash((s.dash ?? []).map((d) => d * dpr));
     ctx.beginPath();
     ctx.moveTo(x, y - 4 * dpr);
     ctx.lineTo(x + 18 * dpr, y - 4 * dpr);
     ctx.stroke();
+    ctx.setLineDash([]);
     ctx.fillStyle = "#0f172a";
-    ctx.fillText(String(s.label), x + 24 * dpr, y);
+    ctx.fillText(s.label, x + 24 * dpr, y);
   });
   out.toBlob((b) => b && download(b, name), "image/png");
 }
