@@ -991,6 +991,15 @@ async fn bad_requests_get_their_4xx_and_code() {
         ),
         (
             "GET",
+            format!("/api/v1/runs/{queued}/metrics?downsample=bucket&bucket=0"),
+            None,
+            String::new(),
+            422,
+            "out_of_range",
+            Some("bucket"),
+        ),
+        (
+            "GET",
             format!("/api/v1/runs/{queued}/metrics?series=foo"),
             None,
             String::new(),

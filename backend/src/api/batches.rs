@@ -213,6 +213,18 @@ pub async fn stop_batch(State(st): State<AppState>, Id(id): Id) -> ApiResult<Res
             }
         }
     }
+    // Its yardsticks jobs too: a queued one stops now, a running one finishes.
+    let ys = sqlx::query(
+        "SELECT id FROM jobs WHERE batch_id = $1 AND kind = 'yardsticks' AND state = 'queued'",
+    )
+    .bind(id)
+    .fetch_all(&mut *tx)
+    .await?;
+    for r in ys {
+        st.store
+            .request_stop(&mut tx, sqlx::Row::try_get(&r, "id")?, "stop")
+            .await?;
+    }
     tx.commit().await?;
     st.store.set_batch_status(id, "stopped").await?;
     Ok((StatusCode::ACCEPTED, Json(batch_or_404(&st, id).await?)).into_response())
@@ -235,6 +247,17 @@ pub async fn resume_batch(State(st): State<AppState>, Id(id): Id) -> ApiResult<R
                     .await?;
             }
         }
+    }
+    let ys = sqlx::query(
+        "SELECT id FROM jobs WHERE batch_id = $1 AND kind = 'yardsticks' AND state = 'stopped'",
+    )
+    .bind(id)
+    .fetch_all(&mut *tx)
+    .await?;
+    for r in ys {
+        st.store
+            .requeue(&mut tx, sqlx::Row::try_get(&r, "id")?)
+            .await?;
     }
     tx.commit().await?;
     st.store.set_batch_status(id, "running").await?;

@@ -33,7 +33,7 @@ fn value(m: &EpisodeMetrics, series: &str) -> Option<f64> {
 /// LTTB answers `{"series":{"return":{"episode":[...],"value":[...]}}}`; bucket answers
 /// `{"bucket":W,"episode":[...],"series":{"return":{"mean","min","max"}}}`.
 #[utoipa::path(get, path = "/api/v1/runs/{id}/metrics", tag = "metrics",
-    params(("id" = i64, Path), ("series" = Option<String>, Query), ("points" = Option<i64>, Query),
+    params(("id" = i64, Path), ("series" = Option<String>, Query), ("points" = Option<i64>, Query), ("bucket" = Option<i64>, Query),
            ("downsample" = Option<String>, Query), ("from" = Option<i64>, Query), ("to" = Option<i64>, Query)),
     responses((status = 200, body = Object), (status = "4XX", body = ErrorBody)))]
 pub async fn run_metrics(
@@ -41,7 +41,9 @@ pub async fn run_metrics(
     Id(id): Id,
     p: Params,
 ) -> ApiResult<Json<Value>> {
-    p.only(&["series", "points", "downsample", "from", "to"])?;
+    p.only(&["series", "points", "bucket", "downsample", "from", "to"])?;
+    // `bucket=W` fixes the width, so that runs of different lengths line up.
+    let fixed_width = p.opt_int("bucket", 1, 1_000_000)?;
     let points = p.int("points", 2, 10_000, 1000)? as usize;
     let mode = p.choice("downsample", &["lttb", "bucket", "none"], "lttb")?;
     let from = p.int("from", 0, i64::MAX, 0)?;
@@ -73,7 +75,8 @@ pub async fn run_metrics(
                 .last()
                 .map_or(0, |m| m.episode + 1)
                 .max(run.episodes as u64);
-            let width = last.div_ceil(points as u64).max(1);
+            let width =
+                fixed_width.map_or_else(|| last.div_ceil(points as u64).max(1), |w| w as u64);
             out.insert("bucket".into(), json!(width));
             let mut episodes_out = None;
             for s in &series {
