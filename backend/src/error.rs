@@ -21,6 +21,15 @@ pub enum CliError {
 }
 
 impl CliError {
+    /// A store that cannot be opened: a URL of no known engine is bad input (2), any
+    /// other failure a runtime one, named by the URL without its password.
+    pub fn store(url: &str, e: crate::store::StoreError) -> CliError {
+        match e {
+            crate::store::StoreError::Url(m) => CliError::Input(m),
+            e => CliError::Runtime(format!("store {}: {e}", crate::store::redact(url))),
+        }
+    }
+
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Input(_) => 2,

@@ -62,10 +62,9 @@ pub fn run(args: ImportArgs) -> Result<(), CliError> {
         .build()
         .map_err(runtime)?;
     rt.block_on(async {
-        let store = Store::open(&url, 0).await.map_err(|e| match e {
-            crate::store::StoreError::Url(m) => CliError::Input(m),
-            e => runtime(e),
-        })?;
+        let store = Store::open(&url, 0)
+            .await
+            .map_err(|e| CliError::store(&url, e))?;
         for dir in &args.dirs {
             let dir = dir.canonicalize().map_err(|e| input(dir, e))?;
             let line = if dir.join("grid.json").exists() {

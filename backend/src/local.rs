@@ -36,10 +36,7 @@ fn tokio_runtime() -> Result<tokio::runtime::Runtime, CliError> {
 pub async fn open(db: &str, data: &Path) -> Result<Store, CliError> {
     std::fs::create_dir_all(data)
         .map_err(|e| CliError::Input(format!("--data {}: {e}", data.display())))?;
-    Store::open(db, 1).await.map_err(|e| match e {
-        crate::store::StoreError::Url(m) => CliError::Input(m),
-        e => CliError::Runtime(format!("store {}: {e}", crate::store::redact(db))),
-    })
+    Store::open(db, 1).await.map_err(|e| CliError::store(db, e))
 }
 
 /// The `--db` value: `default` means the store `swarm serve` uses in the data dir.

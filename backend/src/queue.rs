@@ -386,6 +386,14 @@ impl Store {
     }
 }
 
+/// A worker id: `host:pid:nonce`, unique per process start.
+pub fn worker_id() -> String {
+    let nonce = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    format!("{}:{}:{nonce:08x}", hostname(), std::process::id())
+}
+
 /// This machine's name, for worker ids.
 pub fn hostname() -> String {
     std::fs::read_to_string("/proc/sys/kernel/hostname")

@@ -173,18 +173,10 @@ async fn serve(
     slots: usize,
     token: Option<String>,
 ) -> Result<(), CliError> {
-    let store = Store::open(&url, slots as u32).await.map_err(|e| match e {
-        crate::store::StoreError::Url(m) => CliError::Input(m),
-        e => CliError::Runtime(format!("store {}: {e}", crate::store::redact(&url))),
-    })?;
-    let nonce = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let owner = format!(
-        "{}:{}:{nonce:08x}",
-        crate::queue::hostname(),
-        std::process::id()
-    );
+    let store = Store::open(&url, slots as u32)
+        .await
+        .map_err(|e| CliError::store(&url, e))?;
+    let owner = crate::queue::worker_id();
     let runtime = |e: crate::store::StoreError| CliError::Runtime(e.to_string());
     // The lock proves no other server of this data dir lives: the jobs that an
     // earlier one held (it crashed) go back to the queue now, not after their lease.

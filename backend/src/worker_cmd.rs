@@ -66,18 +66,8 @@ async fn work(args: WorkerArgs, data: PathBuf, slots: usize) -> Result<(), CliEr
     let runtime = |e: crate::store::StoreError| CliError::Runtime(e.to_string());
     let store = Store::open(&args.db, slots as u32)
         .await
-        .map_err(|e| match e {
-            crate::store::StoreError::Url(m) => CliError::Input(m),
-            e => CliError::Runtime(format!("store {}: {e}", crate::store::redact(&args.db))),
-        })?;
-    let nonce = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let owner = format!(
-        "{}:{}:{nonce:08x}",
-        crate::queue::hostname(),
-        std::process::id()
-    );
+        .map_err(|e| CliError::store(&args.db, e))?;
+    let owner = crate::queue::worker_id();
     store
         .register_worker(&owner, "worker", slots as i64)
         .await
