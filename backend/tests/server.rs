@@ -709,22 +709,15 @@ async fn bad_requests_get_their_4xx_and_code() {
         b[k] = v;
         b.to_string()
     };
-    let all: Vec<String> = (0..9)
-        .map(|i| {
-            [
-                "ours",
-                "smarl",
-                "fc_hmarl",
-                "fd_hmarl",
-                "ctde_hmarl",
-                "no_edm",
-                "no_ess",
-                "no_ta",
-                "no_tc",
-            ][i]
-                .into()
-        })
+    // Every preset of the component table: 9 methods x 3 scenarios x 1000 seeds.
+    let (_, presets) = get(&c, &s.url("/api/v1/presets")).await;
+    let all: Vec<String> = presets
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap().to_string())
         .collect();
+    assert_eq!(all.len(), 9, "{presets}");
     let j = "application/json";
     // (method, path, content type, body, status, code, field)
     let table: Vec<BadRequest> = vec![

@@ -5,6 +5,7 @@
 
 import { ApiError, get, type Recording } from "../api";
 import { ReplayClock } from "../arena/clock";
+import { bindTransport } from "../arena/transport";
 import { describe, eventAt, extractEvents, type EventKind } from "../arena/events";
 import { ArenaPanel } from "../arena/panel";
 import { fill, h } from "../dom";
@@ -75,26 +76,7 @@ export function replayView(root: HTMLElement, params: Record<string, string>): (
         );
       renderLog();
 
-      play.addEventListener("click", () => (clock.playing ? (clock.playing = false) : clock.play()));
-      prev.addEventListener("click", () => clock.step(-1));
-      next.addEventListener("click", () => clock.step(1));
-      speed.addEventListener("change", () => (clock.speed = Number(speed.value)));
-      timeline.addEventListener("input", () => clock.seek(Number(timeline.value)));
-      onKey = (e: KeyboardEvent) => {
-        // Keys typed into a field, or that a focused button or select handles itself, are theirs.
-        const t = e.target as HTMLElement;
-        if (["BUTTON", "SELECT", "TEXTAREA"].includes(t.tagName) || (t.tagName === "INPUT" && (t as HTMLInputElement).type !== "range")) return;
-        if (e.key === " ") {
-          e.preventDefault();
-          play.click();
-        } else if (e.key === "ArrowRight") {
-          e.preventDefault();
-          clock.step(1);
-        } else if (e.key === "ArrowLeft") {
-          e.preventDefault();
-          clock.step(-1);
-        }
-      };
+      onKey = bindTransport(clock, { play, prev, next, speed, timeline });
       document.addEventListener("keydown", onKey);
 
       title.textContent = `Replay #${id}: ${rec.scenario}, seed ${rec.seed}`;

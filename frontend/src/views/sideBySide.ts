@@ -5,6 +5,7 @@
 
 import { ApiError, get, post, type Battle, type Page, type Recording, type ReplayInfo, type Scenarios } from "../api";
 import { ReplayClock } from "../arena/clock";
+import { bindTransport } from "../arena/transport";
 import { ArenaPanel } from "../arena/panel";
 import { fill, h } from "../dom";
 import { intValue } from "../launchForm";
@@ -131,18 +132,7 @@ export function sideBySideView(root: HTMLElement): () => void {
     speed.value = "1";
     const timeline = h("input.timeline", { type: "range", min: 0, max: clock.last, step: 1, value: 0, "aria-label": "timeline", "data-testid": "timeline" });
     const where = h("span.where", { "data-testid": "where" });
-    playBtn.addEventListener("click", () => (clock.playing ? (clock.playing = false) : clock.play()));
-    prev.addEventListener("click", () => clock.step(-1));
-    next.addEventListener("click", () => clock.step(1));
-    speed.addEventListener("change", () => (clock.speed = Number(speed.value)));
-    timeline.addEventListener("input", () => clock.seek(Number(timeline.value)));
-    onKey = (e: KeyboardEvent) => {
-      const t = e.target as HTMLElement;
-      if (["BUTTON", "SELECT", "TEXTAREA"].includes(t.tagName) || (t.tagName === "INPUT" && (t as HTMLInputElement).type !== "range")) return;
-      if (e.key === " ") (e.preventDefault(), playBtn.click());
-      else if (e.key === "ArrowRight") (e.preventDefault(), clock.step(1));
-      else if (e.key === "ArrowLeft") (e.preventDefault(), clock.step(-1));
-    };
+    onKey = bindTransport(clock, { play: playBtn, prev, next, speed, timeline });
     document.addEventListener("keydown", onKey);
     fill(stage, h("div.controls", {}, playBtn, prev, next, h("label", {}, "speed ", speed), where), timeline, h("div.sbs", {}, sides.map((s) => s.el)));
 
