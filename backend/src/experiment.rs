@@ -8,7 +8,7 @@ use clap::Args;
 use serde_json::json;
 use std::path::PathBuf;
 use std::sync::Mutex;
-use swarm_learn::config::{component_name, PRESETS};
+use swarm_learn::config::{component_name, Budget, LearnConfig, PRESETS};
 use swarm_learn::eval::Seeds;
 use swarm_learn::experiment::{finished_cells, prepare, run, write_report, Event, Grid};
 use swarm_learn::trainer::device;
@@ -24,9 +24,14 @@ pub struct ExperimentArgs {
     /// Seeds per method and scale (0..K).
     #[arg(long, value_name = "K")]
     pub seeds: u64,
-    /// Training episodes per cell (the paper's budget: 90).
-    #[arg(long, default_value_t = 90, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
-    pub episodes: u64,
+    /// Training schedule of every cell (learn/configs/budgets/NAME.toml); the report
+    /// states it.
+    #[arg(long, default_value = "paper", value_parser = crate::train::budget_arg())]
+    pub budget: Budget,
+    /// Training episodes per cell (default: the budget's `train.episodes`, 90 at
+    /// `paper`).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    pub episodes: Option<u64>,
     /// Evaluation episodes per batch (protocol: 10 batches of 10).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub eval_episodes: u64,
@@ -76,11 +81,21 @@ pub fn run_experiment(args: ExperimentArgs) -> Result<(), CliError> {
     } else {
         args.methods.clone()
     };
+    let episodes = match args.episodes {
+        Some(e) => e,
+        None => {
+            LearnConfig::load_with("ours", args.budget, &[])
+                .map_err(|e| CliError::Sim(e.into()))?
+                .train
+                .episodes
+        }
+    };
     let grid = Grid {
         methods,
         scenarios: args.scenarios.clone(),
         seeds: args.seeds,
-        episodes: args.episodes,
+        episodes,
+        budget: args.budget,
         eval: Seeds {
             episodes: args.eval_episodes,
             batches: args.eval_batches,

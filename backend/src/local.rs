@@ -195,9 +195,7 @@ pub fn experiment(
         let mut specs = Vec::new();
         for m in &grid.methods {
             for s in &grid.scenarios {
-                let mut all = grid.overrides.clone();
-                all.push(format!("train.episodes={}", grid.episodes));
-                specs.push(RunSpec::new(m, s, &grid.profile, 0, &all)?);
+                specs.push(grid.spec(m, s, 0)?);
             }
         }
         let cells = grid.cells();
@@ -226,7 +224,7 @@ pub fn experiment(
             bounds.extend(y.bound);
         }
         store.pool.close().await;
-        let summary = swarm_learn::report::write_report(out, &cells, &yardsticks, &bounds).map_err(|e| runtime(format!("{}: {e}", out.display())))?;
+        let summary = swarm_learn::report::write_report(out, grid.budget, &cells, &yardsticks, &bounds).map_err(|e| runtime(format!("{}: {e}", out.display())))?;
         if json_lines {
             println!("{}", json!({"summary": {"batch": batch, "status": b.status, "cells_done": b.cells_done, "cells": b.cells, "files": summary.files}}));
         } else {

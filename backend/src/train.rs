@@ -9,7 +9,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use swarm_learn::checkpoint::load_spec;
-use swarm_learn::config::LearnConfig;
+use swarm_learn::config::{Budget, LearnConfig, BUDGETS};
 use swarm_learn::eval::{evaluate, LayoutKind};
 use swarm_learn::trainer::{device, EVALS_HEADER, METRICS_HEADER};
 use swarm_learn::{LearnError, RunSpec, Trainer};
@@ -50,6 +50,18 @@ fn set_help() -> String {
     )
 }
 
+/// Parses `--budget`: one of the budgets' names (clap lists them in `--help` and in
+/// its error, and exits 2 on any other).
+pub fn budget_arg() -> impl clap::builder::TypedValueParser<Value = Budget> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        BUDGETS
+            .iter()
+            .map(|b| PossibleValue::new(b.name()).help(b.about())),
+    )
+    .try_map(|name| name.parse::<Budget>())
+}
+
 #[derive(Args, Debug)]
 pub struct TrainArgs {
     /// Method preset (a row of the component table).
@@ -61,6 +73,10 @@ pub struct TrainArgs {
     /// Game profile: `paper`, `seed`, or a path to a profile TOML file.
     #[arg(long, default_value = "paper")]
     pub profile: String,
+    /// Training schedule (learn/configs/budgets/NAME.toml), laid over the preset's
+    /// defaults and under --episodes and --set. A resume keeps its checkpoint's.
+    #[arg(long, default_value = "paper", value_parser = budget_arg())]
+    pub budget: Budget,
     /// Training episodes (overrides `train.episodes`; on resume, the new total).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub episodes: Option<u64>,
@@ -76,7 +92,7 @@ pub struct TrainArgs {
     pub force: bool,
     /// Continue the run in DIR (a run folder or its checkpoint/ folder) from its
     /// checkpoint; metrics.csv is cut back to the checkpoint's episodes.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "method", "scenario", "profile", "seed"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "method", "scenario", "profile", "budget", "seed"])]
     pub resume: Option<PathBuf>,
     /// One JSON line per episode, then a summary line.
     #[arg(long)]
@@ -180,8 +196,9 @@ pub(crate) fn config_text(spec: &RunSpec, history: &[String]) -> String {
         text.push('\n');
     }
     text.push_str(&format!(
-        "method = {:?}\nscenario = {:?}\nseed = {}\n\n[learn]\n{}\n[game]\n{}",
+        "method = {:?}\nbudget = {:?}\nscenario = {:?}\nseed = {}\n\n[learn]\n{}\n[game]\n{}",
         spec.method,
+        spec.budget.name(),
         spec.scenario,
         spec.seed,
         spec.learn.to_toml(),
@@ -359,7 +376,14 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
         if let Some(e) = args.episodes {
             set.push(format!("train.episodes={e}"));
         }
-        let spec = RunSpec::new(&args.method, &args.scenario, &args.profile, args.seed, &set)?;
+        let spec = RunSpec::with_budget(
+            &args.method,
+            &args.scenario,
+            &args.profile,
+            args.budget,
+            args.seed,
+            &set,
+        )?;
         let data = args.data.clone().unwrap_or_else(crate::serve::default_data);
         return crate::local::train(spec, &args.profile, &args.set, db, &data, args.json);
     }
@@ -432,7 +456,14 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
             if let Some(e) = args.episodes {
                 set.push(format!("train.episodes={e}"));
             }
-            let spec = RunSpec::new(&args.method, &args.scenario, &args.profile, args.seed, &set)?;
+            let spec = RunSpec::with_budget(
+                &args.method,
+                &args.scenario,
+                &args.profile,
+                args.budget,
+                args.seed,
+                &set,
+            )?;
             let trainer = Trainer::new(spec, &dev)?;
             write_run_files(&dir, &trainer.spec, args.force)?;
             let ckpt = dir.join("checkpoint");

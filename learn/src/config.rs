@@ -2,13 +2,93 @@
 //!
 //! A method is a row of four orthogonal components (decision timing, experience,
 //! actor, mixer); a preset names a row. The generic learner reads only the
-//! components, never a preset's name, so a new method is a new row.
+//! components, never a preset's name, so a new method is a new row. A budget names a
+//! training schedule (a file of `train.` values, learning.md's "Budgets").
 
 use serde::{Deserialize, Serialize};
 use swarm_sim::layers::{check_range, Layers, Validate};
 use swarm_sim::ConfigError;
 
 const DEFAULTS: &str = include_str!("../configs/default.toml");
+const BUDGET_PAPER: &str = include_str!("../configs/budgets/paper.toml");
+const BUDGET_LONG: &str = include_str!("../configs/budgets/long.toml");
+
+/// A named training schedule (learning.md, "Budgets"): a file of plain `train.` values
+/// laid over the defaults and a preset's row, under the `--set` overrides.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Budget {
+    /// learning.md's schedule (90 episodes), the faithful reproduction: the defaults.
+    #[default]
+    Paper,
+    /// The schedule meant to make `ours` beat the yardsticks (provisional values).
+    Long,
+}
+
+/// Every budget, `paper` first.
+pub const BUDGETS: &[Budget] = &[Budget::Paper, Budget::Long];
+
+impl Budget {
+    /// The name configs, the CLI (`--budget`) and the API write.
+    pub fn name(self) -> &'static str {
+        match self {
+            Budget::Paper => "paper",
+            Budget::Long => "long",
+        }
+    }
+
+    /// One line on what the budget is.
+    pub fn about(self) -> &'static str {
+        match self {
+            Budget::Paper => "learning.md's schedule (90 episodes), the faithful reproduction",
+            Budget::Long => {
+                "the schedule meant to beat the yardsticks (provisional until issue 15's measurements)"
+            }
+        }
+    }
+
+    /// The budget's file (`configs/budgets/<name>.toml`), comments included.
+    pub fn toml(self) -> &'static str {
+        match self {
+            Budget::Paper => BUDGET_PAPER,
+            Budget::Long => BUDGET_LONG,
+        }
+    }
+
+    /// The budget of a name, or an error that lists the names.
+    pub fn from_name(name: &str) -> Result<Self, ConfigError> {
+        BUDGETS
+            .iter()
+            .copied()
+            .find(|b| b.name() == name)
+            .ok_or_else(|| ConfigError::Invalid {
+                key: "budget".into(),
+                message: format!(
+                    "unknown budget `{name}`: use one of {}",
+                    budget_names().join(", ")
+                ),
+            })
+    }
+}
+
+impl std::str::FromStr for Budget {
+    type Err = ConfigError;
+
+    fn from_str(s: &str) -> Result<Self, ConfigError> {
+        Budget::from_name(s)
+    }
+}
+
+impl std::fmt::Display for Budget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Names of the budgets, `paper` first.
+pub fn budget_names() -> Vec<&'static str> {
+    BUDGETS.iter().map(|b| b.name()).collect()
+}
 
 /// When agents choose macro-actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -323,8 +403,19 @@ pub struct LearnConfig {
 }
 
 impl LearnConfig {
-    /// The defaults with a preset's components and `key=value` overrides applied.
+    /// The defaults with a preset's components and `key=value` overrides applied, at
+    /// the `paper` budget.
     pub fn load(preset: &str, overrides: &[String]) -> Result<Self, ConfigError> {
+        Self::load_with(preset, Budget::Paper, overrides)
+    }
+
+    /// The defaults, then a preset's components, then a budget's file, then the
+    /// `key=value` overrides (which win).
+    pub fn load_with(
+        preset: &str,
+        budget: Budget,
+        overrides: &[String],
+    ) -> Result<Self, ConfigError> {
         let components = PRESETS
             .iter()
             .find(|(n, _)| *n == preset)
@@ -339,6 +430,7 @@ impl LearnConfig {
         let mut layers = Layers::from_str(DEFAULTS, "learn defaults")?;
         let row = toml::to_string(&components).expect("components serialise");
         layers.overlay_str(&format!("[method]\n{row}"), &format!("preset {preset}"))?;
+        layers.overlay_str(budget.toml(), &format!("budget {}", budget.name()))?;
         for a in overrides {
             layers.set(a)?;
         }

@@ -20,7 +20,7 @@
 //! finished cell, so a grid in progress always has one.
 
 use crate::checkpoint;
-use crate::config::preset_names;
+use crate::config::{preset_names, Budget};
 use crate::error::LearnError;
 use crate::eval::{evaluate, evaluate_yardstick, EvalReport, LayoutKind, Seeds};
 use crate::report::{
@@ -47,6 +47,10 @@ pub struct Grid {
     pub seeds: u64,
     /// Training episodes per cell.
     pub episodes: u64,
+    /// The training schedule of every cell (`train.episodes` is `episodes` above).
+    /// Absent in grids written before it existed: `paper`.
+    #[serde(default)]
+    pub budget: Budget,
     /// The protocol's evaluation of every cell and yardstick.
     pub eval: Seeds,
     /// Game profile and `--set` overrides, the same for every cell.
@@ -158,7 +162,7 @@ impl Grid {
     pub fn spec(&self, method: &str, scenario: &str, seed: u64) -> Result<RunSpec, LearnError> {
         let mut set = self.overrides.clone();
         set.push(format!("train.episodes={}", self.episodes));
-        RunSpec::new(method, scenario, &self.profile, seed, &set)
+        RunSpec::with_budget(method, scenario, &self.profile, self.budget, seed, &set)
     }
 
     /// Every cell: scenario by scenario as given, within one seed by seed, within
@@ -375,7 +379,7 @@ pub fn write_report(dir: &Path, grid: &Grid) -> Result<ReportSummary, LearnError
             bounds.extend(y.bound);
         }
     }
-    report::write_report(dir, &cells, &ys, &bounds).map_err(|e| LearnError::io(dir, e))
+    report::write_report(dir, grid.budget, &cells, &ys, &bounds).map_err(|e| LearnError::io(dir, e))
 }
 
 /// Opens `dir` for `grid`: creates it, or checks that it holds this same grid.
@@ -394,13 +398,14 @@ pub fn prepare(dir: &Path, grid: &Grid) -> Result<(), LearnError> {
             return Err(input(
                 "out",
                 format!(
-                    "{} holds another grid (methods {}, scenarios {}, {} seeds, {} episodes, overrides [{}]): \
+                    "{} holds another grid (methods {}, scenarios {}, {} seeds, {} episodes, budget {}, overrides [{}]): \
                      give the same arguments to resume it, or another --out",
                     dir.display(),
                     old.methods.join(","),
                     old.scenarios.join(","),
                     old.seeds,
                     old.episodes,
+                    old.budget,
                     old.overrides.join(" ")
                 ),
             ));

@@ -6,7 +6,8 @@
 //! [`write_report`] writes into one folder:
 //! - `table2.csv`: one row per method and scenario (mean and sample std across seeds),
 //!   then the yardsticks (std over the evaluation's batches) and the bound;
-//! - `table2.md`: Table II in the paper's layout, the paper's own numbers beside ours,
+//! - `table2.md`: the training budget the cells used, Table II in the paper's layout,
+//!   the paper's own numbers beside ours,
 //!   the paired differences in win rate to `ours` with 95 % bootstrap intervals, and
 //!   how many seeds and layouts stand behind each scale;
 //! - `curves.csv` and `eval_curves.csv`: every training episode and every periodic
@@ -35,6 +36,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+use crate::config::Budget;
 
 // ---------------------------------------------------------------------------------
 // Input data
@@ -1154,8 +1157,9 @@ fn range_text(values: &BTreeSet<usize>) -> String {
     }
 }
 
-/// The whole of `table2.md`.
+/// The whole of `table2.md`, for cells trained at `budget`.
 fn report_markdown(
+    budget: Budget,
     rows: &[Row],
     diffs: &[PairedDifference],
     cells: &[Cell],
@@ -1163,6 +1167,13 @@ fn report_markdown(
     bounds: &[BoundResult],
 ) -> String {
     let mut out = String::from("# Table II: performance across swarm sizes\n\n");
+    let _ = write!(
+        out,
+        "Training budget: `{}`, {} (learning.md, \"Budgets\"; learn/configs/budgets/{}.toml).\n\n",
+        budget.name(),
+        budget.about(),
+        budget.name()
+    );
     out.push_str(
         "Greedy policy on the evaluation protocol's layouts (learning.md, \"Evaluation \
          protocol\"). Re.: episode return; Ti.: wall time of training in minutes; W.R.: \
@@ -1964,6 +1975,7 @@ fn file_safe(s: &str) -> String {
 /// `curves.csv`, `eval_curves.csv` and the figures, and returns what it wrote.
 pub fn write_report(
     dir: &Path,
+    budget: Budget,
     cells: &[Cell],
     yardsticks: &[YardstickResult],
     bounds: &[BoundResult],
@@ -1980,7 +1992,7 @@ pub fn write_report(
     write("table2.csv", table2_csv(&rows))?;
     write(
         "table2.md",
-        report_markdown(&rows, &differences, cells, yardsticks, bounds),
+        report_markdown(budget, &rows, &differences, cells, yardsticks, bounds),
     )?;
     write("curves.csv", curves_csv(cells))?;
     write("eval_curves.csv", eval_curves_csv(cells))?;
@@ -2171,7 +2183,7 @@ mod tests {
         assert_eq!(d[1].method, "ctde_hmarl − fd_hmarl");
         assert_eq!(d[1].seeds, 1, "only the seeds both have");
         assert!(close(d[1].win_rate_diff, 0.75, 1e-12));
-        let md = report_markdown(&[], &[], &cells, &[], &[]);
+        let md = report_markdown(Budget::Paper, &[], &[], &cells, &[], &[]);
         assert!(md.contains("| ctde_hmarl − fc_hmarl | +25.0 ["), "{md}");
     }
 
@@ -2449,7 +2461,7 @@ mod tests {
     fn write_report_on_a_tiny_grid() {
         let dir = temp_dir("tiny");
         let (cells, yards, bounds) = tiny_grid();
-        let summary = write_report(&dir, &cells, &yards, &bounds).unwrap();
+        let summary = write_report(&dir,  Budget::Paper, &cells, &yards, &bounds).unwrap();
         let mut expected: Vec<String> =
             ["table2.csv", "table2.md", "curves.csv", "eval_curves.csv"]
                 .iter()
@@ -2489,7 +2501,7 @@ mod tests {
     #[test]
     fn write_report_on_nothing_and_odd_input() {
         let dir = temp_dir("empty");
-        let summary = write_report(&dir, &[], &[], &[]).unwrap();
+        let summary = write_report(&dir,  Budget::Paper, &[], &[], &[]).unwrap();
         assert_eq!(
             summary.files,
             ["table2.csv", "table2.md", "curves.csv", "eval_curves.csv"]
@@ -2523,7 +2535,7 @@ mod tests {
             won: vec![],
             drawn: vec![],
         };
-        let summary = write_report(&dir, &[c, d], &[y], &[b]).unwrap();
+        let summary = write_report(&dir,  Budget::Paper, &[c, d], &[y], &[b]).unwrap();
         let csv = fs::read_to_string(dir.join("table2.csv")).unwrap();
         assert!(csv.contains("\nours,v4,1,,,,,,\n"), "{csv}");
         assert!(
@@ -2668,7 +2680,7 @@ mod tests {
     fn write_report_on_a_full_fake_grid() {
         let dir = temp_dir("full");
         let (cells, yards, bounds) = fake_grid();
-        let summary = write_report(&dir, &cells, &yards, &bounds).unwrap();
+        let summary = write_report(&dir,  Budget::Paper, &cells, &yards, &bounds).unwrap();
         assert_eq!(summary.rows.len(), 27 + 9 + 3);
         assert_eq!(summary.differences.len(), 3 * (8 + 3 + 1));
         assert_eq!(summary.files.len(), 4 + 2 * 2 * 3);
@@ -2687,13 +2699,13 @@ mod tests {
             .map(std::path::PathBuf::from)
             .unwrap_or_else(|| "/tmp/report-demo".into());
         let (cells, yards, bounds) = fake_grid();
-        let summary = write_report(&dir, &cells, &yards, &bounds).unwrap();
+        let summary = write_report(&dir,  Budget::Paper, &cells, &yards, &bounds).unwrap();
         println!(
             "{}",
             serde_json::to_string_pretty(&summary.differences[..2]).unwrap()
         );
         let (cells, yards, bounds) = tiny_grid();
-        write_report(&dir.join("tiny"), &cells, &yards, &bounds).unwrap();
+        write_report(&dir.join("tiny"),  Budget::Paper, &cells, &yards, &bounds).unwrap();
         println!("{}", dir.display());
     }
 }

@@ -16,7 +16,7 @@
 
 use crate::buffer::ReplayBuffer;
 use crate::checkpoint;
-use crate::config::{Experience, LearnConfig};
+use crate::config::{Budget, Experience, LearnConfig};
 use crate::episode::{play, Acting, EpisodeResult};
 use crate::error::LearnError;
 use crate::eval::{evaluate, EvalReport, LayoutKind, Seeds};
@@ -39,18 +39,36 @@ pub struct RunSpec {
     pub scenario: String,
     pub n: usize,
     pub seed: u64,
+    /// The training schedule `learn` was resolved with (its values are in `learn`).
+    /// Absent in specs written before it existed: `paper`.
+    #[serde(default)]
+    pub budget: Budget,
     pub game: GameConfig,
     pub map: Map,
     pub learn: LearnConfig,
 }
 
 impl RunSpec {
-    /// Resolves a method preset on a scenario; `overrides` go to the game config or
-    /// the learning config by their first key (`train.lr=...`, `combat.rho_a=...`).
+    /// Resolves a method preset on a scenario at the `paper` budget; `overrides` go to
+    /// the game config or the learning config by their first key (`train.lr=...`,
+    /// `combat.rho_a=...`).
     pub fn new(
         method: &str,
         scenario: &str,
         profile: &str,
+        seed: u64,
+        overrides: &[String],
+    ) -> Result<Self, LearnError> {
+        Self::with_budget(method, scenario, profile, Budget::Paper, seed, overrides)
+    }
+
+    /// [`RunSpec::new`] at a budget: its file is laid over the preset's row, under the
+    /// learning overrides.
+    pub fn with_budget(
+        method: &str,
+        scenario: &str,
+        profile: &str,
+        budget: Budget,
         seed: u64,
         overrides: &[String],
     ) -> Result<Self, LearnError> {
@@ -61,7 +79,7 @@ impl RunSpec {
                     .iter()
                     .any(|s| o.starts_with(&format!("{s}.")) || o.starts_with(&format!("{s}=")))
             });
-        let learn = LearnConfig::load(method, &learn_set)?;
+        let learn = LearnConfig::load_with(method, budget, &learn_set)?;
         let mut game_set = game_set;
         // The method's decision timing is the game's macro-action timing.
         let timing = learn.method.timing.game_name();
@@ -72,6 +90,7 @@ impl RunSpec {
             scenario: scenario.to_string(),
             n: sc.n,
             seed,
+            budget,
             game: sc.cfg.clone(),
             map: sc.map.clone(),
             learn,

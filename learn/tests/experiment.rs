@@ -16,6 +16,7 @@ fn grid(seeds: u64) -> Grid {
         scenarios: vec!["v2".into()],
         seeds,
         episodes: 2,
+        budget: Default::default(),
         eval: Seeds {
             episodes: 2,
             batches: 2,

@@ -134,6 +134,7 @@ pub async fn create_batch(
         scenarios: b.scenarios.clone(),
         seeds: b.seeds,
         episodes: b.episodes,
+        budget: Default::default(),
         eval,
         profile: profile.clone(),
         overrides: overrides.clone(),
@@ -295,6 +296,7 @@ async fn report(
     let b = batch_or_404(st, id).await?;
     let cells = st.store.batch_cells(id, &b.grid).await?;
     let ys = st.store.yardsticks(id).await?;
+    let budget = b.grid.budget;
     let dir = st.data.join("batches").join(id.to_string()).join("report");
     let lock = st.report_lock.clone();
     let summary = tokio::task::spawn_blocking(move || {
@@ -304,7 +306,7 @@ async fn report(
             yardsticks.extend(y.yardsticks);
             bounds.extend(y.bound);
         }
-        swarm_learn::report::write_report(&dir, &cells, &yardsticks, &bounds)
+        swarm_learn::report::write_report(&dir, budget, &cells, &yardsticks, &bounds)
     })
     .await
     .map_err(ApiError::internal)?

@@ -13,7 +13,7 @@ use utoipa::ToSchema;
 #[derive(Clone, Debug, Serialize, ToSchema)]
 pub struct Batch {
     pub id: i64,
-    /// The harness's grid: methods, scenarios, seeds, episodes, eval, profile,
+    /// The harness's grid: methods, scenarios, seeds, episodes, budget, eval, profile,
     /// overrides, bound_tries.
     #[schema(value_type = Object)]
     pub grid: Grid,
