@@ -33,6 +33,10 @@ pub struct EpisodeResult {
     /// Decisions per macro-action (search, escape, support, chase); zero under
     /// primitive timing.
     pub choices: [u64; 4],
+    /// Of those, the targeted ones (chase or support of a chosen robot, with
+    /// `macro_actions.targeted`). Absent in results written before it existed: 0.
+    #[serde(default)]
+    pub targeted: u64,
 }
 
 impl EpisodeResult {
@@ -46,6 +50,7 @@ impl EpisodeResult {
             kills: 0,
             deaths: 0,
             choices: [0; 4],
+            targeted: 0,
         }
     }
 
@@ -139,6 +144,9 @@ pub fn play(
     let mut collector = acting.collect.map(|e| Collector::new(n, obs_len, d, na, e));
     let mut result = EpisodeResult::new();
     let mut decisions: Vec<Option<MacroAction>> = vec![None; n];
+    let targeted = policy.dims().targeted;
+    let rows = policy.dims().obs_rows;
+    let mut targets: Vec<Option<usize>> = vec![None; n];
     let mut commands: Vec<Option<usize>> = vec![None; n];
     let mut chosen: Vec<Option<u16>> = vec![None; n];
     let mut avail = vec![false; n * na];
@@ -154,7 +162,10 @@ pub fn play(
             if primitive {
                 row.fill(alive[i]);
             } else {
-                row.copy_from_slice(&obs.avail[i][..N_MACRO.min(na)]);
+                row[..N_MACRO].copy_from_slice(&obs.avail[i]);
+                if targeted {
+                    row[N_MACRO..].copy_from_slice(&obs.targets[i * rows..(i + 1) * rows]);
+                }
             }
         }
         chosen.fill(None);
@@ -232,13 +243,30 @@ pub fn play(
             }
             env.step_primitive(&commands)?
         } else {
-            for (dec, x) in decisions.iter_mut().zip(&chosen) {
-                *dec = x.and_then(|a| MacroAction::from_index(usize::from(a)));
-                if let Some(a) = dec {
+            for i in 0..n {
+                let (action, target) = match chosen[i].map(usize::from) {
+                    Some(r) if r >= N_MACRO => {
+                        // Row r - 4: chase an enemy's row, support an ally's.
+                        let row = r - N_MACRO;
+                        let enemy = row >= n;
+                        let a = if enemy {
+                            MacroAction::Chase
+                        } else {
+                            MacroAction::Support
+                        };
+                        (Some(a), Some(row))
+                    }
+                    Some(a) => (MacroAction::from_index(a), None),
+                    None => (None, None),
+                };
+                decisions[i] = action;
+                targets[i] = target;
+                if let Some(a) = action {
                     result.choices[a.index()] += 1;
+                    result.targeted += u64::from(target.is_some());
                 }
             }
-            env.step(&decisions)?
+            env.step_targeted(&decisions, if targeted { &targets } else { &[] })?
         };
         result.ret += out.reward;
         result.count_kills(&out.info.killed, n);
@@ -369,6 +397,50 @@ mod tests {
             }
             assert_eq!(rec0, rec1, "{method}");
         }
+    }
+
+    #[test]
+    fn targeted_decisions_chase_or_support_the_row_they_name() {
+        // V4: Q over 4 macro-actions then 8 rows; exploration 0.5 takes targeted
+        // actions, each valid, and the frame after shows the robot following that row.
+        let t = tiny_trainer(
+            "ours",
+            &["world.episode_steps=300", "macro_actions.targeted=true"],
+        );
+        assert_eq!(t.learner.dims.actions, N_MACRO + 8);
+        let policy = t.policy();
+        let mut env = t.spec.env_recording(&t.scenario, true).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let acting = Acting {
+            explain: true,
+            ..t.spec.acting(0.5, true)
+        };
+        let (r, eps) = play(&mut env, &policy, None, 21, acting, &mut rng).unwrap();
+        let rec = env.take_recording().unwrap();
+        assert!(r.targeted > 0 && r.targeted < r.decisions, "{r:?}");
+        assert_eq!(eps.unwrap()[0].points[0].avail.len(), 4 * (N_MACRO + 8));
+        let mut followed = 0;
+        for (k, f) in rec.frames.iter().enumerate() {
+            for d in &f.decisions {
+                let (a, i) = (usize::from(d.action), d.agent as usize);
+                assert_eq!(d.q.len(), N_MACRO + 8);
+                assert!(d.avail[a]);
+                if a < N_MACRO || k + 1 == rec.frames.len() {
+                    continue;
+                }
+                // Row a - 4 of agent i: self, allies by index, then enemies.
+                let row = a - N_MACRO;
+                let next = &rec.frames[k + 1].robots[i];
+                let kind = if row >= 4 {
+                    MacroAction::Chase
+                } else {
+                    MacroAction::Support
+                };
+                assert_eq!(next.macro_action, kind);
+                followed += 1;
+            }
+        }
+        assert!(followed > 0);
     }
 
     fn t_actions(method: &str) -> usize {

@@ -70,6 +70,10 @@ pub struct EvalReport {
     pub episodes: u64,
     /// Share of the decisions that chose each macro-action (search, escape, support, chase).
     pub macro_action_shares: [f64; 4],
+    /// Share of the decisions that were targeted (chase or support of a chosen robot;
+    /// `macro_actions.targeted`). Absent in reports written before it existed: 0.
+    #[serde(default)]
+    pub targeted_share: f64,
     /// Every episode, in layout order (batch-major).
     pub per_episode: Vec<EpisodeOutcome>,
 }
@@ -127,6 +131,7 @@ pub fn evaluate_with(
     let (mut win_rates, mut batch_returns) = (Vec::new(), Vec::new());
     let (mut draws, mut losses, mut kills, mut deaths) = (0u64, 0u64, 0u64, 0u64);
     let mut choices = [0u64; 4];
+    let mut targeted = 0u64;
     let mut per_episode = Vec::with_capacity(seeds.total() as usize);
     for b in 0..seeds.batches {
         let (mut wins, mut ret) = (0u64, 0.0f64);
@@ -148,6 +153,7 @@ pub fn evaluate_with(
             for (c, n) in choices.iter_mut().zip(r.choices) {
                 *c += n;
             }
+            targeted += r.targeted;
             per_episode.push(EpisodeOutcome {
                 seed: s,
                 outcome: r.outcome,
@@ -176,6 +182,7 @@ pub fn evaluate_with(
             let all = choices.iter().sum::<u64>().max(1) as f64;
             choices.map(|c| c as f64 / all)
         },
+        targeted_share: targeted as f64 / choices.iter().sum::<u64>().max(1) as f64,
         per_episode,
     })
 }
@@ -202,6 +209,7 @@ pub fn evaluate_yardstick(
             kills: y.kills,
             deaths: y.deaths,
             choices: y.decisions,
+            targeted: 0,
         })
     })
 }

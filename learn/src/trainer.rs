@@ -124,8 +124,23 @@ impl RunSpec {
     /// The shapes of this run's networks.
     pub fn dims(&self, scenario: &Arc<Scenario>) -> Result<Dims, LearnError> {
         let env = Env::new(scenario.clone(), EnvOptions::default())?;
-        let actions = match self.learn.method.timing {
+        let targeted = scenario.cfg.macro_actions.targeted;
+        let method = &self.learn.method;
+        if targeted
+            && (method.actor != crate::config::Actor::Transformer
+                || method.timing == crate::config::Timing::Primitive)
+        {
+            return Err(swarm_sim::ConfigError::Invalid {
+                key: "macro_actions.targeted".into(),
+                message: "targeted macro-actions need the Transformer actor and a macro \
+                          level (method.actor = \"transformer\", timing event or sync)"
+                    .into(),
+            }
+            .into());
+        }
+        let actions = match method.timing {
             crate::config::Timing::Primitive => scenario.cfg.macro_actions.primitive_count(),
+            _ if targeted => swarm_sim::N_MACRO + scenario.rows(),
             _ => swarm_sim::N_MACRO,
         };
         Ok(Dims {
@@ -135,6 +150,7 @@ impl RunSpec {
             state_rows: 2 * scenario.n,
             state_features: STATE_FEATURES,
             actions,
+            targeted,
         })
     }
 

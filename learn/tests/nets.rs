@@ -28,7 +28,7 @@ fn unseen_rows_do_not_change_the_actor_output() {
     let device = Device::flex();
     device.seed(5);
     let c = cfg();
-    let actor = TransformerActor::new(&c.network, 8, 4, &device);
+    let actor = TransformerActor::new(&c.network, 8, 4, false, &device);
     let (b, rows, nf) = (4, 8, 8);
     // Rows 0..4 seen (a flag set), rows 4..8 unseen: flags zero.
     let mut base = vec![0.0f32; b * rows * nf];
@@ -86,19 +86,23 @@ fn unseen_rows_do_not_change_the_actor_output() {
 fn the_parameter_count_is_the_same_at_v4_and_v12() {
     let device = Device::flex().autodiff();
     let c = cfg();
-    let count = |n: usize| {
+    let count = |n: usize, targeted: bool| {
         let dims = swarm_learn::nets::Dims {
             n,
             obs_rows: 2 * n,
             obs_features: 8,
             state_rows: 2 * n,
             state_features: 5,
-            actions: 4,
+            actions: 4 + if targeted { 2 * n } else { 0 },
+            targeted,
         };
         Nets::new(&c, &dims, &device).num_params()
     };
-    // The shapes depend only on n_f, the state features and d, never on N.
-    assert_eq!(count(4), count(12));
+    // The shapes depend only on n_f, the state features and d, never on N; targeted
+    // macro-actions add one weight vector and bias (W_t) for every entity.
+    assert_eq!(count(4, false), count(12, false));
+    assert_eq!(count(4, true), count(12, true));
+    assert_eq!(count(4, true), count(4, false) + c.network.d + 1);
     let spec4 = swarm_learn::RunSpec::new("ours", "v4", "paper", 0, &[]).unwrap();
     let spec12 = swarm_learn::RunSpec::new("ours", "v12", "paper", 0, &[]).unwrap();
     let t4 = swarm_learn::Trainer::new(spec4, &Device::flex()).unwrap();
@@ -222,4 +226,83 @@ fn softmax_and_its_gradient_match_the_decomposed_softmax() {
         g_fused.iter().any(|g| g.abs() > 1e-3),
         "the gradient is not trivially zero"
     );
+}
+
+/// Targeted macro-actions (eq. 21): the four macro-actions' Q and the new hidden state
+/// are those of the untargeted actor with the same weights, and the Q of targeting row
+/// r is W_t of row r's own output token: swapping two seen enemy rows swaps their
+/// targeted Q and changes nothing else.
+#[test]
+fn targeted_q_is_read_from_each_rows_own_token() {
+    let device = Device::flex();
+    device.seed(9);
+    let c = cfg();
+    let targeted = TransformerActor::new(&c.network, 8, 4, true, &device);
+    let plain = TransformerActor {
+        target_head: None,
+        ..targeted.clone()
+    };
+    let (b, rows, nf) = (3, 6, 8);
+    // Row 0 self, rows 1-2 allies, rows 3-5 enemies; row 2 unseen.
+    let mut obs = vec![0.0f32; b * rows * nf];
+    for s in 0..b {
+        for r in (0..rows).filter(|&r| r != 2) {
+            let row = &mut obs[(s * rows + r) * nf..(s * rows + r + 1) * nf];
+            for (k, v) in row.iter_mut().enumerate().take(5) {
+                *v = 0.3 * ((s * 7 + r * 3 + k) % 5) as f32 - 0.5;
+            }
+            row[match r {
+                0 => 5,
+                1 | 2 => 6,
+                _ => 7,
+            }] = 1.0;
+        }
+    }
+    let h = Tensor::<2>::random([b, c.network.d], Distribution::Normal(0.0, 1.0), &device);
+    let run = |net: &TransformerActor, o: &[f32]| {
+        let obs = Tensor::<3>::from_data(TensorData::new(o.to_vec(), [b, rows, nf]), &device);
+        let (h2, q) = net.forward(h.clone(), obs);
+        (floats(h2), floats(q))
+    };
+    let (h_t, q_t) = run(&targeted, &obs);
+    let (h_p, q_p) = run(&plain, &obs);
+    let width = 4 + rows;
+    assert_eq!(q_t.len(), b * width);
+    let close = |a: f32, b: f32| (a - b).abs() < 1e-5;
+    assert!(h_t.iter().zip(&h_p).all(|(a, b)| close(*a, *b)));
+    for s in 0..b {
+        for a in 0..4 {
+            assert!(
+                close(q_t[s * width + a], q_p[s * 4 + a]),
+                "sample {s} action {a}"
+            );
+        }
+    }
+    // Swap enemy rows 3 and 5.
+    let mut swapped = obs.clone();
+    for s in 0..b {
+        for k in 0..nf {
+            swapped.swap((s * rows + 3) * nf + k, (s * rows + 5) * nf + k);
+        }
+    }
+    let (h_s, q_s) = run(&targeted, &swapped);
+    assert!(
+        h_t.iter().zip(&h_s).all(|(a, b)| close(*a, *b)),
+        "attention pools the rows"
+    );
+    for s in 0..b {
+        let (t, w) = (
+            &q_t[s * width..(s + 1) * width],
+            &q_s[s * width..(s + 1) * width],
+        );
+        assert!(
+            close(t[4 + 3], w[4 + 5]) && close(t[4 + 5], w[4 + 3]),
+            "{t:?} {w:?}"
+        );
+        assert!(close(t[4 + 4], w[4 + 4]) && close(t[4 + 1], w[4 + 1]));
+        assert!(
+            (t[4 + 3] - t[4 + 5]).abs() > 1e-4,
+            "different rows score differently"
+        );
+    }
 }

@@ -150,6 +150,12 @@ pub struct MacroConfig {
     /// Absent in configs written before it existed: -1, -0.5, 0, 0.5, 1.
     #[serde(default = "default_primitive_turns")]
     pub primitive_turns: Vec<f32>,
+    /// Targeted macro-actions (paper eq. 21): besides the four macro-actions, blue may
+    /// choose "chase enemy j" or "support ally j" for any robot j it sees, which end
+    /// when j is no longer seen (or, for support, no longer engaged). The expert is
+    /// unchanged. Absent in configs written before it existed: false.
+    #[serde(default)]
+    pub targeted: bool,
 }
 
 impl MacroConfig {

@@ -90,6 +90,10 @@ pub struct Observation {
     pub avail: Vec<[bool; N_MACRO]>,
     /// Agents that must choose a macro-action at the next `step`.
     pub must_decide: Vec<bool>,
+    /// Targeted avail masks (`macro_actions.targeted`), N x I row-major: agent i may
+    /// chase (an enemy row) or support (an ally row) the robot of row r. Empty when
+    /// targeting is off.
+    pub targets: Vec<bool>,
 }
 
 /// Per-step events.
@@ -395,6 +399,31 @@ impl Env {
         decisions: &[Option<MacroAction>],
         out: &mut StepOutput,
     ) -> Result<(), SimError> {
+        self.step_targeted_into(decisions, &[], out)
+    }
+
+    /// [`Env::step`] with targeted macro-actions (`macro_actions.targeted`):
+    /// `targets[i]`, when `Some(r)`, makes agent i's chase or support follow the robot
+    /// of its observation row r, which must be available in
+    /// [`Observation::targets`] and of the kind the action needs (an enemy to chase,
+    /// an ally to support). An empty `targets` means no agent targets.
+    pub fn step_targeted(
+        &mut self,
+        decisions: &[Option<MacroAction>],
+        targets: &[Option<usize>],
+    ) -> Result<StepOutput, SimError> {
+        let mut out = StepOutput::default();
+        self.step_targeted_into(decisions, targets, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Env::step_targeted`] into a reused output.
+    pub fn step_targeted_into(
+        &mut self,
+        decisions: &[Option<MacroAction>],
+        targets: &[Option<usize>],
+        out: &mut StepOutput,
+    ) -> Result<(), SimError> {
         if self.done {
             return Err(SimError::Decision("the episode is over; call reset".into()));
         }
@@ -405,7 +434,7 @@ impl Env {
                 "under primitive timing blue takes commands: use step_primitive".into(),
             ));
         }
-        self.apply_decisions(decisions)?;
+        self.apply_decisions(decisions, targets)?;
         self.advance(out)
     }
 
@@ -548,13 +577,17 @@ impl Env {
             if agent && was_alive[i] {
                 let by_event = timing == Timing::Event
                     && r.macro_action.is_engaging()
-                    && ends(
-                        r.macro_action,
-                        Sight {
-                            enemy_seen,
-                            engaged_ally_seen: false,
-                        },
-                    );
+                    && if r.target.is_some() {
+                        macro_action::target_lost(&self.world, i)
+                    } else {
+                        ends(
+                            r.macro_action,
+                            Sight {
+                                enemy_seen,
+                                engaged_ally_seen: false,
+                            },
+                        )
+                    };
                 let by_sync = timing == Timing::Sync && sync_now;
                 let by_step = timing == Timing::Primitive;
                 ended[i] = !r.alive || by_event || by_sync || by_step;
@@ -567,7 +600,12 @@ impl Env {
             let r = &self.world.robots[i];
             let agent = r.team == Team::Blue && self.opts.blue == Control::Agents;
             if agent && was_alive[i] && timing == Timing::Event && !r.macro_action.is_engaging() {
-                ended[i] = !r.alive || ends(r.macro_action, self.sights[i]);
+                ended[i] = !r.alive
+                    || if r.target.is_some() {
+                        macro_action::target_lost(&self.world, i)
+                    } else {
+                        ends(r.macro_action, self.sights[i])
+                    };
             }
             if i < n && ended[i] {
                 durations[i] = r.macro_steps;
@@ -666,10 +704,14 @@ impl Env {
         Ok(())
     }
 
-    fn apply_decisions(&mut self, decisions: &[Option<MacroAction>]) -> Result<(), SimError> {
+    fn apply_decisions(
+        &mut self,
+        decisions: &[Option<MacroAction>],
+        targets: &[Option<usize>],
+    ) -> Result<(), SimError> {
         let n = self.world.n();
         if self.opts.blue != Control::Agents {
-            if decisions.iter().any(Option::is_some) {
+            if decisions.iter().any(Option::is_some) || targets.iter().any(Option::is_some) {
                 return Err(SimError::Decision(
                     "blue is not controlled by agents; pass no decisions".into(),
                 ));
@@ -705,6 +747,7 @@ impl Env {
                 _ => {}
             }
         }
+        let targets = self.check_targets(decisions, targets)?;
         for (i, d) in decisions.iter().enumerate() {
             if let Some(a) = d {
                 let r = &mut self.world.robots[i];
@@ -712,9 +755,55 @@ impl Env {
                 r.macro_steps = 0;
                 r.search_point = None;
                 r.engaged = a.is_engaging();
+                r.target = targets[i];
             }
         }
         Ok(())
+    }
+
+    /// Checks targeted decisions against the last observation and maps each target
+    /// row to its robot (global index); all None when `targets` is empty.
+    fn check_targets(
+        &self,
+        decisions: &[Option<MacroAction>],
+        targets: &[Option<usize>],
+    ) -> Result<Vec<Option<usize>>, SimError> {
+        let n = self.world.n();
+        if targets.is_empty() {
+            return Ok(vec![None; n]);
+        }
+        if !self.world.cfg().macro_actions.targeted {
+            if targets.iter().any(Option::is_some) {
+                return Err(SimError::Decision(
+                    "targeted macro-actions are off (macro_actions.targeted = false)".into(),
+                ));
+            }
+            return Ok(vec![None; n]);
+        }
+        if targets.len() != n {
+            return Err(SimError::Decision(format!(
+                "expected {n} targets (one per blue agent), got {}",
+                targets.len()
+            )));
+        }
+        let rows = 2 * n;
+        let mut robots = vec![None; n];
+        for (i, (t, d)) in targets.iter().zip(decisions).enumerate() {
+            let Some(r) = *t else { continue };
+            let avail = r < rows && self.last_obs.targets[i * rows + r];
+            let j = perception::row_order(&self.world, i).nth(r);
+            let kind = j.and_then(|j| macro_action::targeted_action(&self.world, i, j));
+            match (d, kind) {
+                (Some(a), Some(k)) if avail && *a == k => robots[i] = j,
+                _ => {
+                    return Err(SimError::Decision(format!(
+                        "agent {i}: target row {r} is not available for `{}`",
+                        d.map_or("no decision", |a| a.name())
+                    )))
+                }
+            }
+        }
+        Ok(robots)
     }
 
     fn refresh_perception(&mut self) {
@@ -742,5 +831,12 @@ impl Env {
                 [false; N_MACRO]
             }
         }));
+        obs.targets.clear();
+        if self.world.cfg().macro_actions.targeted {
+            obs.targets.resize(n * rows, false);
+            for i in (0..n).filter(|&i| self.world.robots[i].alive) {
+                macro_action::target_avail(&self.world, i, &mut obs.targets[i * rows..][..rows]);
+            }
+        }
     }
 }

@@ -114,6 +114,45 @@ pub fn support_target(world: &World, i: usize) -> Option<usize> {
     )
 }
 
+/// Targeted macro-actions (`macro_actions.targeted`, paper eq. 21): the macro-action
+/// that targeting robot `j` means for robot `i`, chase for an enemy and support for an
+/// ally, when `i` may choose it now: `j` seen and, for an ally, engaged.
+pub fn targeted_action(world: &World, i: usize, j: usize) -> Option<MacroAction> {
+    if j == i || !world.sees(i, j) {
+        return None;
+    }
+    let other = &world.robots[j];
+    if other.team != world.robots[i].team {
+        Some(MacroAction::Chase)
+    } else if other.engaged {
+        Some(MacroAction::Support)
+    } else {
+        None
+    }
+}
+
+/// The targeted avail mask of robot `i`, one entry per observation row (the
+/// perception's row order): true where [`targeted_action`] allows that row's robot.
+pub fn target_avail(world: &World, i: usize, out: &mut [bool]) {
+    for (slot, j) in out.iter_mut().zip(crate::perception::row_order(world, i)) {
+        *slot = targeted_action(world, i, j).is_some();
+    }
+}
+
+/// The end event of a targeted macro-action: its target is no longer seen (dead
+/// robots are never seen) or, when supporting, no longer engaged. False without a
+/// target.
+pub fn target_lost(world: &World, i: usize) -> bool {
+    let me = &world.robots[i];
+    match me.target {
+        None => false,
+        Some(t) => {
+            !world.sees(i, t)
+                || (me.macro_action == MacroAction::Support && !world.robots[t].engaged)
+        }
+    }
+}
+
 /// The escape subgoal: p_i plus the look-ahead along the proximity-weighted sum of unit
 /// vectors away from the seen enemies (weight 1/d), pushed back from walls and the
 /// border within `escape_wall_range` (weight 1/d as well). None when no enemy is seen.
@@ -165,8 +204,9 @@ pub fn random_free_point(world: &World, rng: &mut impl Rng, fallback: Point2<f32
     fallback
 }
 
-/// The subgoal of robot i's running macro-action this step. A macro-action whose
-/// target is gone (only possible under `sync` timing) keeps its last subgoal.
+/// The subgoal of robot i's running macro-action this step: a targeted chase or
+/// support follows its own target, a plain one the rule's. A macro-action whose target
+/// is gone (only possible under `sync` timing) keeps its last subgoal.
 pub fn macro_subgoal(
     world: &World,
     i: usize,
@@ -183,13 +223,13 @@ pub fn macro_subgoal(
             (point, Some(point))
         }
         MacroAction::Escape => (escape_subgoal(world, i).unwrap_or(me.subgoal), None),
-        MacroAction::Support => (
-            support_target(world, i).map_or(me.subgoal, |j| world.robots[j].p),
-            None,
-        ),
-        MacroAction::Chase => (
-            chase_target(world, i).map_or(me.subgoal, |j| world.robots[j].p),
-            None,
-        ),
+        MacroAction::Support | MacroAction::Chase => {
+            let target = match me.target {
+                Some(t) => world.sees(i, t).then_some(t),
+                None if me.macro_action == MacroAction::Chase => chase_target(world, i),
+                None => support_target(world, i),
+            };
+            (target.map_or(me.subgoal, |j| world.robots[j].p), None)
+        }
     }
 }

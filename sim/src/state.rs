@@ -54,6 +54,9 @@ pub struct Robot {
     pub search_point: Option<Point2<f32>>,
     /// True while chasing or escaping (what allies' support and search events look at).
     pub engaged: bool,
+    /// The robot a targeted chase or support follows (`macro_actions.targeted`); None
+    /// for the plain macro-actions, whose target is the rule's (weakest, then nearest).
+    pub target: Option<usize>,
 }
 
 impl Robot {
@@ -73,6 +76,7 @@ impl Robot {
             subgoal: p,
             search_point: None,
             engaged: false,
+            target: None,
         }
     }
 

@@ -5,6 +5,11 @@
 //! Rows the agent does not see are masked out of the attention; the output at token 0
 //! is the new hidden state h_k, and Q(tau, .) = h_k W_u. The explained pass also gives
 //! token 0's attention over all tokens in the last block (what the new h_k attended to).
+//!
+//! With targeted macro-actions (eq. 21), the Q of "chase or support the robot of row r"
+//! is read from row r's output token through a second head W_t, so one weight vector
+//! scores every entity whatever N is; the Q vector is the four macro-actions' followed
+//! by one entry per row (masked to the rows the agent may target).
 
 use super::{tokenwise, Encoder};
 use crate::config::NetworkConfig;
@@ -21,28 +26,60 @@ pub struct TransformerActor {
     pub encoder: Encoder,
     /// W_u: hidden state to one Q per action (macro-action or primitive command).
     pub q_head: Linear,
+    /// W_t (targeted macro-actions only): a row's output token to the Q of targeting
+    /// that row's robot.
+    pub target_head: Option<Linear>,
 }
 
 impl TransformerActor {
-    pub fn new(cfg: &NetworkConfig, n_features: usize, n_actions: usize, device: &Device) -> Self {
+    /// `n_actions` Q from token 0; with `targeted`, one more per observation row.
+    pub fn new(
+        cfg: &NetworkConfig,
+        n_features: usize,
+        n_actions: usize,
+        targeted: bool,
+        device: &Device,
+    ) -> Self {
         TransformerActor {
             embed: LinearConfig::new(n_features, cfg.d).init(device),
             encoder: Encoder::new(cfg, device),
             q_head: LinearConfig::new(cfg.d, n_actions).init(device),
+            target_head: targeted.then(|| LinearConfig::new(cfg.d, 1).init(device)),
         }
+    }
+
+    /// Tokens the last block computes: token 0, or every token when targeting.
+    fn keep(&self, tokens: usize) -> usize {
+        if self.target_head.is_some() {
+            tokens
+        } else {
+            1
+        }
+    }
+
+    /// The new hidden state (token 0 of `out` [B, keep, d]) and the Q-values: W_u h,
+    /// then, when targeting, W_t of each row's token.
+    fn heads(&self, out: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
+        let [b, keep, _] = out.dims();
+        let h_new = out.clone().narrow(1, 0, 1).squeeze_dim::<2>(1);
+        let q = self.q_head.forward(h_new.clone());
+        let q = match &self.target_head {
+            Some(head) => {
+                let rows = tokenwise(head, out.narrow(1, 1, keep - 1)).reshape([b, keep - 1]);
+                Tensor::cat(vec![q, rows], 1)
+            }
+            None => q,
+        };
+        (h_new, q)
     }
 
     /// One decision step for a batch of B agent-samples: `h` [B, d], `obs` [B, I, n_f].
     /// Returns the new hidden state [B, d] and the Q-values [B, actions].
     pub fn forward(&self, h: Tensor<2>, obs: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
         let (tokens, pad) = self.tokens(h, obs);
-        // Only token 0 is read, so the last block computes only token 0.
-        let h_new = self
-            .encoder
-            .forward(tokens, Some(pad), 1)
-            .squeeze_dim::<2>(1);
-        let q = self.q_head.forward(h_new.clone());
-        (h_new, q)
+        // Without targeting only token 0 is read, so the last block computes only it.
+        let keep = self.keep(tokens.dims()[1]);
+        self.heads(self.encoder.forward(tokens, Some(pad), keep))
     }
 
     /// [`TransformerActor::forward`] (the same operations, so bit for bit the same h and
@@ -55,11 +92,11 @@ impl TransformerActor {
         obs: Tensor<3>,
     ) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
         let (tokens, pad) = self.tokens(h, obs);
-        let (out, weights) = self.encoder.forward_with_attention(tokens, Some(pad), 1);
-        let h_new = out.squeeze_dim::<2>(1);
-        let q = self.q_head.forward(h_new.clone());
+        let keep = self.keep(tokens.dims()[1]);
+        let (out, weights) = self.encoder.forward_with_attention(tokens, Some(pad), keep);
+        let (h_new, q) = self.heads(out);
         let [b, _heads, _, t] = weights.dims();
-        let attention = weights.mean_dim(1).reshape([b, t]);
+        let attention = weights.narrow(2, 0, 1).mean_dim(1).reshape([b, t]);
         (h_new, q, attention)
     }
 

@@ -33,8 +33,14 @@ pub struct Dims {
     /// Global-state rows and features per row.
     pub state_rows: usize,
     pub state_features: usize,
-    /// Actions per agent: the 4 macro-actions, or the primitive commands.
+    /// Actions per agent: the 4 macro-actions (then, when `targeted`, one per
+    /// observation row: chase or support that row's robot), or the primitive commands.
     pub actions: usize,
+    /// Targeted macro-actions (the game's `macro_actions.targeted`): the Transformer
+    /// actor reads the Q of "target row r" from row r's output token (eq. 21).
+    /// Absent in checkpoints written before it existed: false.
+    #[serde(default)]
+    pub targeted: bool,
 }
 
 /// The per-agent network of a method (or the central one). One exists per run, so
@@ -54,7 +60,8 @@ impl ActorNet {
             Actor::Transformer => ActorNet::Transformer(TransformerActor::new(
                 net,
                 dims.obs_features,
-                dims.actions,
+                dims.actions - if dims.targeted { dims.obs_rows } else { 0 },
+                dims.targeted,
                 device,
             )),
             Actor::MlpGru => ActorNet::MlpGru(MlpGruActor::new(
