@@ -686,6 +686,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), CliError> {
                    "kills_mean": r.kills_mean, "deaths_mean": r.deaths_mean,
                    "macro_action_shares": {"search": r.macro_action_shares[0], "escape": r.macro_action_shares[1],
                                            "support": r.macro_action_shares[2], "chase": r.macro_action_shares[3]},
+                   "targeted_share": r.targeted_share,
                    "outcomes": r.per_episode.iter().map(|e| e.outcome.name()).collect::<Vec<_>>()})
         );
     } else {

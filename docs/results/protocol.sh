@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Trains `ours` for 90 episodes per seed and evaluates each run with the paper's
+# Trains `ours` for 90 episodes per seed (EPISODES=K for another count) and evaluates each run with the paper's
 # Table II protocol (greedy, fresh layouts, 10 batches of 10 episodes).
 # Usage: docs/results/protocol.sh OUT_DIR SCALE SEED [SEED ...]
 # Writes OUT_DIR/ours-SCALE-sSEED/ (run folders) and prints one JSON line per run.
@@ -16,7 +16,7 @@ for seed in "$@"; do
   rm -rf "$dir"
   start=$(date +%s.%N)
   # shellcheck disable=SC2086 # TRAIN_ARGS is a list of words
-  "$swarm" train --method ours --scenario "$scale" --episodes 90 --seed "$seed" --out "$dir" --json ${TRAIN_ARGS:-} > "$dir.train.jsonl"
+  "$swarm" train --method ours --scenario "$scale" --episodes "${EPISODES:-90}" --seed "$seed" --out "$dir" --json ${TRAIN_ARGS:-} > "$dir.train.jsonl"
   end=$(date +%s.%N)
   eval=$("$swarm" eval --checkpoint "$dir" --episodes 10 --batches 10 --seed 1000 --json)
   wide=""
