@@ -8,7 +8,7 @@ use clap::Args;
 use serde_json::json;
 use std::path::PathBuf;
 use std::sync::Mutex;
-use swarm_learn::config::{component_name, Budget, LearnConfig, PRESETS};
+use swarm_learn::config::{component_name, Budget, PRESETS};
 use swarm_learn::eval::Seeds;
 use swarm_learn::experiment::{finished_cells, prepare, run, write_report, Event, Grid};
 use swarm_learn::trainer::device;
@@ -84,9 +84,9 @@ pub fn run_experiment(args: ExperimentArgs) -> Result<(), CliError> {
     let episodes = match args.episodes {
         Some(e) => e,
         None => {
-            LearnConfig::load_with("ours", args.budget, &[])
+            args.budget
+                .train()
                 .map_err(|e| CliError::Sim(e.into()))?
-                .train
                 .episodes
         }
     };

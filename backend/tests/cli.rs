@@ -366,6 +366,67 @@ fn bad_training_input_exits_with_2_and_one_line() {
     std::fs::remove_dir_all(tmp).ok();
 }
 
+#[test]
+fn train_budget_picks_a_schedule_that_the_run_records() {
+    let dir = unique_temp("budget");
+    let d = dir.to_str().unwrap();
+    assert_input_error(
+        &["train", "--out", d, "--budget", "bogus"],
+        "invalid value 'bogus' for '--budget <BUDGET>'",
+    );
+    assert_input_error(
+        &["train", "--out", d, "--budget", "bogus"],
+        "[possible values: paper, long]",
+    );
+    assert_input_error(
+        &[
+            "experiment",
+            "--methods",
+            "ours",
+            "--seeds",
+            "1",
+            "--out",
+            d,
+            "--budget",
+            "Long",
+        ],
+        "[possible values: paper, long]",
+    );
+    assert_input_error(&["train", "--resume", d, "--budget", "long"], "--budget");
+    assert!(!dir.exists(), "refused before anything is written");
+    // `long`'s file under `--episodes` and `--set`: recorded in config.toml and the spec.
+    let out = tiny_train(
+        &dir,
+        "1",
+        &["--budget", "long", "--set", "train.eval_every=7"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config.contains("\nbudget = \"long\"\n"), "{config}");
+    let spec = checkpoint_spec(&dir);
+    assert_eq!(spec["budget"], "long");
+    let train = &spec["learn"]["train"];
+    assert_eq!(train["episodes"], 1, "--episodes wins over the budget");
+    assert_eq!(train["eval_every"], 7, "--set wins over the budget");
+    assert_eq!(train["fixed_layout"], false, "the budget's value");
+    assert!((train["eps_anneal"].as_f64().unwrap() - 0.3).abs() < 1e-6);
+    // A resume keeps the run's budget.
+    let out = swarm(&["train", "--resume", d, "--episodes", "2", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config.contains("\nbudget = \"long\"\n"), "{config}");
+    assert_eq!(checkpoint_spec(&dir)["budget"], "long");
+    // The default is `paper`: learning.md's schedule.
+    let paper = unique_temp("budget-paper");
+    let out = tiny_train(&paper, "1", &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let spec = checkpoint_spec(&paper);
+    assert_eq!(spec["budget"], "paper");
+    assert_eq!(spec["learn"]["train"]["fixed_layout"], true);
+    std::fs::remove_dir_all(dir).ok();
+    std::fs::remove_dir_all(paper).ok();
+}
+
 /// A fresh temp path (not created) unique to this process and call.
 fn unique_temp(name: &str) -> std::path::PathBuf {
     static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);

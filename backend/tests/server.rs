@@ -649,6 +649,85 @@ async fn a_client_that_never_reads_does_not_grow_the_server() {
     let _ = normal.close(None).await;
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_budget_is_listed_resolved_and_recorded() {
+    const NAME: &str = "budgets";
+    let dir = tmp(NAME);
+    let s = Server::start(
+        &dir.join("data"),
+        &args(&test_db(NAME).await, &["--workers", "0"]),
+    );
+    let c = reqwest::Client::new();
+    let (code, budgets) = get(&c, &s.url("/api/v1/budgets")).await;
+    assert_eq!(code, 200);
+    let names: Vec<&str> = budgets
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["paper", "long"], "{budgets}");
+    assert_eq!(budgets[0]["episodes"], 90);
+    assert_eq!(budgets[0]["sets"], json!({}), "paper changes no default");
+    assert_eq!(budgets[1]["episodes"], 600);
+    assert_eq!(budgets[1]["sets"]["train.fixed_layout"], false);
+    // A run at `long` (no workers: it stays queued) takes the budget's episodes, and
+    // its row and config record the budget; an override still wins.
+    let (code, run) = post(
+        &c,
+        &s.url("/api/v1/runs"),
+        json!({"method": "ours", "scenario": "v4", "seed": 0, "budget": "long",
+               "overrides": ["train.eval_every=5"]}),
+    )
+    .await;
+    assert_eq!(code, 201, "{run}");
+    assert_eq!(run["episodes"], 600);
+    assert_eq!(run["budget"], json!({"name": "long"}));
+    let config = c
+        .get(s.url(&format!("/api/v1/runs/{}/config", run["id"])))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(config.contains("\nbudget = \"long\"\n"), "{config}");
+    assert!(config.contains("fixed_layout = false"), "{config}");
+    assert!(config.contains("eval_every = 5"), "{config}");
+    // The object form carries limits beside the name; the default is `paper`.
+    let (code, run) = post(
+        &c,
+        &s.url("/api/v1/runs"),
+        json!({"method": "ours", "scenario": "v4", "seed": 1, "episodes": 3,
+               "budget": {"name": "long", "seconds": 60}}),
+    )
+    .await;
+    assert_eq!(code, 201, "{run}");
+    assert_eq!(run["episodes"], 3, "`episodes` wins over the budget");
+    assert_eq!(run["budget"], json!({"name": "long", "seconds": 60}));
+    let (_, run) = post(
+        &c,
+        &s.url("/api/v1/runs"),
+        json!({"method": "ours", "scenario": "v4", "seed": 2}),
+    )
+    .await;
+    assert_eq!(run["episodes"], 90);
+    assert_eq!(run["budget"], json!({"name": "paper"}));
+    // A batch at `long`: its grid and every cell use it.
+    let (code, b) = post(
+        &c,
+        &s.url("/api/v1/batches"),
+        json!({"methods": ["ours"], "scenarios": ["v4"], "seeds": 1, "budget": "long", "bound_tries": 0}),
+    )
+    .await;
+    assert_eq!(code, 201, "{b}");
+    assert_eq!(b["grid"]["budget"], "long");
+    assert_eq!(b["grid"]["episodes"], 600);
+    let (_, cell) = get(&c, &s.url(&format!("/api/v1/runs/{}", b["runs"][0]))).await;
+    assert_eq!(cell["budget"], json!({"name": "long"}));
+    assert_eq!(cell["episodes"], 600);
+}
+
 /// (method, path, content type, body) -> (status, code, field).
 type BadRequest = (
     &'static str,
@@ -878,6 +957,33 @@ async fn bad_requests_get_their_4xx_and_code() {
             "POST",
             "/api/v1/runs".into(),
             Some(j),
+            with("budget", json!("bogus")),
+            422,
+            "unknown_value",
+            Some("budget"),
+        ),
+        (
+            "POST",
+            "/api/v1/runs".into(),
+            Some(j),
+            with("budget", json!({"name": "Long", "seconds": 60})),
+            422,
+            "unknown_value",
+            Some("budget.name"),
+        ),
+        (
+            "POST",
+            "/api/v1/runs".into(),
+            Some(j),
+            with("budget", json!(3)),
+            422,
+            "invalid_type",
+            Some("budget"),
+        ),
+        (
+            "POST",
+            "/api/v1/runs".into(),
+            Some(j),
             format!("{{\"method\":\"{}\"}}", "x".repeat(70 << 10)),
             413,
             "body_too_large",
@@ -1031,6 +1137,24 @@ async fn bad_requests_get_their_4xx_and_code() {
             422,
             "out_of_range",
             Some("seeds"),
+        ),
+        (
+            "POST",
+            "/api/v1/batches".into(),
+            Some(j),
+            batch("budget", json!("bogus")),
+            422,
+            "unknown_value",
+            Some("budget"),
+        ),
+        (
+            "POST",
+            "/api/v1/batches".into(),
+            Some(j),
+            batch("budget", json!({"name": "long", "seconds": 60})),
+            422,
+            "unknown_field",
+            Some("budget.seconds"),
         ),
         (
             "POST",
@@ -1329,6 +1453,7 @@ async fn the_openapi_document_lists_every_route() {
             found.push(format!("{} {path}", method.to_uppercase()));
             if !path.starts_with("/api/v1/openapi")
                 && !path.starts_with("/api/v1/presets")
+                && !path.starts_with("/api/v1/budgets")
                 && !path.starts_with("/api/v1/profiles")
                 && !path.starts_with("/api/v1/scenarios")
                 && !path.starts_with("/api/v1/config")
@@ -1372,6 +1497,7 @@ async fn the_openapi_document_lists_every_route() {
         "GET /api/v1/replays/{id}",
         "GET /api/v1/replays/{id}/download",
         "GET /api/v1/presets",
+        "GET /api/v1/budgets",
         "GET /api/v1/profiles",
         "GET /api/v1/profiles/{name}",
         "GET /api/v1/scenarios",

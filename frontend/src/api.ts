@@ -25,6 +25,8 @@ export interface Run {
   stop_reason: string | null;
   error: string | null;
   attempts: number;
+  /** Its training schedule and limits; null for runs stored before budgets existed (`paper`). */
+  budget: RunBudget | null;
   replay_every: number;
   device: string;
   worker: string | null;
@@ -32,6 +34,20 @@ export interface Run {
   updated_at: number;
   started_at: number | null;
   finished_at: number | null;
+}
+
+export interface RunBudget {
+  name?: string;
+  seconds?: number;
+  env_steps?: number;
+}
+
+/** A training schedule of `GET /budgets`: the `train.` values its file sets and the episodes it resolves to. */
+export interface Budget {
+  name: string;
+  description: string;
+  sets: Record<string, unknown>;
+  episodes: number;
 }
 
 export interface Page<T> {

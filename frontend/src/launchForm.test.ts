@@ -1,7 +1,7 @@
 // Unit tests of the launch forms' logic.
 
 import { describe, expect, it } from "vitest";
-import { fieldTarget, gridCells, intValue, parseOverrides } from "./launchForm";
+import { budgetHint, fieldTarget, gridCells, intValue, parseOverrides } from "./launchForm";
 
 describe("launch form", () => {
   it("keeps the line of each override, skipping blanks and comments", () => {
@@ -28,5 +28,12 @@ describe("launch form", () => {
     expect(intValue("2.5")).toBeNull();
     expect(intValue("-1")).toBeNull();
     expect(intValue("")).toBeNull();
+  });
+
+  it("describes a budget by what its file sets", () => {
+    const long = { name: "long", description: "the longer recipe", sets: { "train.episodes": 600, "train.fixed_layout": false }, episodes: 600 };
+    expect(budgetHint(long)).toBe("the longer recipe; train.episodes=600, train.fixed_layout=false (600 episodes unless given)");
+    expect(budgetHint({ name: "paper", description: "learning.md's", sets: {}, episodes: 90 })).toBe("learning.md's; the defaults (90 episodes unless given)");
+    expect(budgetHint(undefined)).toBe("");
   });
 });

@@ -1,5 +1,8 @@
 // The launch forms' logic: overrides typed one per line, an API error's `field`
-// mapped to the control (and override line) it names, and the size of a batch grid.
+// mapped to the control (and override line) it names, the size of a batch grid, and
+// the hint of a training budget.
+
+import type { Budget } from "./api";
 
 /** Overrides from a textarea: one `key=value` per non-blank line; `lines[i]` is the line of `values[i]`. */
 export function parseOverrides(text: string): { values: string[]; lines: number[] } {
@@ -31,4 +34,11 @@ export function gridCells(methods: number, scales: number, seeds: number): numbe
 export function intValue(text: string): number | null {
   const t = text.trim();
   return /^[0-9]+$/.test(t) ? Number(t) : null;
+}
+
+/** The hint under a budget select: what it is, what its file sets, and its episodes. */
+export function budgetHint(b: Budget | undefined): string {
+  if (!b) return "";
+  const sets = Object.entries(b.sets).map(([k, v]) => `${k}=${String(v)}`);
+  return `${b.description}; ${sets.length ? sets.join(", ") : "the defaults"} (${b.episodes} episodes unless given)`;
 }

@@ -55,6 +55,33 @@ impl Budget {
         }
     }
 
+    /// The training section this budget resolves to (budgets set only `train.` keys,
+    /// so it is the same under every preset).
+    pub fn train(self) -> Result<TrainConfig, ConfigError> {
+        Ok(LearnConfig::load_with("ours", self, &[])?.train)
+    }
+
+    /// The values this budget's file sets, as `{"train.KEY": value}`
+    /// (`paper`: none).
+    pub fn sets(self) -> Result<serde_json::Map<String, serde_json::Value>, ConfigError> {
+        let invalid = |message: String| ConfigError::Invalid {
+            key: "budget".into(),
+            message,
+        };
+        let file: toml::Table = self
+            .toml()
+            .parse()
+            .map_err(|e| invalid(format!("{}.toml: {e}", self.name())))?;
+        let mut out = serde_json::Map::new();
+        for (section, table) in &file {
+            for (key, value) in table.as_table().into_iter().flatten() {
+                let v = serde_json::to_value(value).map_err(|e| invalid(e.to_string()))?;
+                out.insert(format!("{section}.{key}"), v);
+            }
+        }
+        Ok(out)
+    }
+
     /// The budget of a name, or an error that lists the names.
     pub fn from_name(name: &str) -> Result<Self, ConfigError> {
         BUDGETS

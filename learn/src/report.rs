@@ -2461,7 +2461,7 @@ mod tests {
     fn write_report_on_a_tiny_grid() {
         let dir = temp_dir("tiny");
         let (cells, yards, bounds) = tiny_grid();
-        let summary = write_report(&dir,  Budget::Paper, &cells, &yards, &bounds).unwrap();
+        let summary = write_report(&dir, Budget::Paper, &cells, &yards, &bounds).unwrap();
         let mut expected: Vec<String> =
             ["table2.csv", "table2.md", "curves.csv", "eval_curves.csv"]
                 .iter()
@@ -2501,7 +2501,7 @@ mod tests {
     #[test]
     fn write_report_on_nothing_and_odd_input() {
         let dir = temp_dir("empty");
-        let summary = write_report(&dir,  Budget::Paper, &[], &[], &[]).unwrap();
+        let summary = write_report(&dir, Budget::Paper, &[], &[], &[]).unwrap();
         assert_eq!(
             summary.files,
             ["table2.csv", "table2.md", "curves.csv", "eval_curves.csv"]
@@ -2535,7 +2535,7 @@ mod tests {
             won: vec![],
             drawn: vec![],
         };
-        let summary = write_report(&dir,  Budget::Paper, &[c, d], &[y], &[b]).unwrap();
+        let summary = write_report(&dir, Budget::Paper, &[c, d], &[y], &[b]).unwrap();
         let csv = fs::read_to_string(dir.join("table2.csv")).unwrap();
         assert!(csv.contains("\nours,v4,1,,,,,,\n"), "{csv}");
         assert!(
@@ -2680,7 +2680,7 @@ mod tests {
     fn write_report_on_a_full_fake_grid() {
         let dir = temp_dir("full");
         let (cells, yards, bounds) = fake_grid();
-        let summary = write_report(&dir,  Budget::Paper, &cells, &yards, &bounds).unwrap();
+        let summary = write_report(&dir, Budget::Paper, &cells, &yards, &bounds).unwrap();
         assert_eq!(summary.rows.len(), 27 + 9 + 3);
         assert_eq!(summary.differences.len(), 3 * (8 + 3 + 1));
         assert_eq!(summary.files.len(), 4 + 2 * 2 * 3);
@@ -2699,13 +2699,13 @@ mod tests {
             .map(std::path::PathBuf::from)
             .unwrap_or_else(|| "/tmp/report-demo".into());
         let (cells, yards, bounds) = fake_grid();
-        let summary = write_report(&dir,  Budget::Paper, &cells, &yards, &bounds).unwrap();
+        let summary = write_report(&dir, Budget::Paper, &cells, &yards, &bounds).unwrap();
         println!(
             "{}",
             serde_json::to_string_pretty(&summary.differences[..2]).unwrap()
         );
         let (cells, yards, bounds) = tiny_grid();
-        write_report(&dir.join("tiny"),  Budget::Paper, &cells, &yards, &bounds).unwrap();
+        write_report(&dir.join("tiny"), Budget::Paper, &cells, &yards, &bounds).unwrap();
         println!("{}", dir.display());
     }
 }

@@ -11,6 +11,7 @@ use super::runs::{
 };
 use super::{created, AppState, Page};
 use crate::store::batches::Batch;
+use crate::store::runs::Budget;
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -42,8 +43,13 @@ pub struct NewBatchBody {
     pub scenarios: Vec<String>,
     /// Seeds 0..seeds of every cell (1..=1,000).
     pub seeds: u64,
-    /// Training episodes per cell.
-    pub episodes: u64,
+    /// Training episodes per cell (default: the budget's `train.episodes`).
+    pub episodes: Option<u64>,
+    /// The training schedule of every cell, by name (`paper`, the default, or `long`:
+    /// `GET /budgets`) or as `{"name"}`; the report states it. Limits (`seconds`,
+    /// `env_steps`) are for single runs.
+    #[schema(schema_with = super::runs::budget_input_schema)]
+    pub budget: Option<Budget>,
     /// The protocol's evaluation (default 10 x 10 from seed 1000).
     pub eval: Option<EvalSeeds>,
     /// Tries of the winnable bound per layout (0: none; default 1000).
@@ -95,7 +101,28 @@ pub async fn create_batch(
             format!("{cells} cells (methods x scenarios x seeds): at most {MAX_CELLS}"),
         ));
     }
-    check_range("episodes", b.episodes, 1, MAX_EPISODES)?;
+    if let Some(limits) = &b.budget {
+        let field = match (limits.seconds, limits.env_steps) {
+            (Some(_), _) => Some("budget.seconds"),
+            (None, Some(_)) => Some("budget.env_steps"),
+            (None, None) => None,
+        };
+        if let Some(field) = field {
+            return Err(ApiError::unprocessable(
+                "unknown_field",
+                field,
+                "a batch's budget names its cells' schedule only; limits are for single runs (POST /runs)",
+            ));
+        }
+    }
+    let budget = b.budget.as_ref().and_then(|x| x.name).unwrap_or_default();
+    let episodes = match b.episodes {
+        Some(e) => {
+            check_range("episodes", e, 1, MAX_EPISODES)?;
+            e
+        }
+        None => budget.train().map_err(ApiError::internal)?.episodes,
+    };
     let eval = match &b.eval {
         Some(e) => {
             check_range("eval.episodes", e.episodes, 1, 1000)?;
@@ -133,8 +160,8 @@ pub async fn create_batch(
         methods: b.methods.clone(),
         scenarios: b.scenarios.clone(),
         seeds: b.seeds,
-        episodes: b.episodes,
-        budget: Default::default(),
+        episodes,
+        budget,
         eval,
         profile: profile.clone(),
         overrides: overrides.clone(),
@@ -145,7 +172,7 @@ pub async fn create_batch(
     let mut specs = Vec::new();
     for m in &grid.methods {
         for s in &grid.scenarios {
-            specs.push(resolve_spec(m, s, &profile, 0, &overrides, b.episodes).await?);
+            specs.push(resolve_spec(m, s, &profile, budget, 0, &overrides, Some(episodes)).await?);
         }
     }
     let mut tx = st.store.begin().await?;

@@ -1,6 +1,6 @@
-//! What a client needs to fill a form: the method presets, the game profiles, the
-//! scenarios and every config key with its default and range; plus the queue's view
-//! and the server's health.
+//! What a client needs to fill a form: the method presets, the training budgets, the
+//! game profiles, the scenarios and every config key with its default and range; plus
+//! the queue's view and the server's health.
 
 use super::error::{ApiError, ApiResult, ErrorBody};
 use super::runs::PROFILES;
@@ -9,7 +9,7 @@ use axum::extract::{Path, State};
 use axum::Json;
 use serde_json::{json, Value};
 use sqlx::Row;
-use swarm_learn::config::{component_name, PRESETS};
+use swarm_learn::config::{component_name, BUDGETS, PRESETS};
 
 /// The method presets: rows of the component table.
 #[utoipa::path(get, path = "/api/v1/presets", tag = "catalog", responses((status = 200, body = Object)))]
@@ -23,6 +23,21 @@ pub async fn presets() -> Json<Vec<Value>> {
             })
             .collect(),
     )
+}
+
+/// The training budgets (learning.md, "Budgets"): each one's name, description, the
+/// `train.` values its file sets and the training episodes it resolves to.
+#[utoipa::path(get, path = "/api/v1/budgets", tag = "catalog", responses((status = 200, body = Object)))]
+pub async fn budgets() -> ApiResult<Json<Vec<Value>>> {
+    let mut out = Vec::new();
+    for b in BUDGETS {
+        let sets = b.sets().map_err(ApiError::internal)?;
+        let episodes = b.train().map_err(ApiError::internal)?.episodes;
+        out.push(
+            json!({"name": b.name(), "description": b.about(), "sets": sets, "episodes": episodes}),
+        );
+    }
+    Ok(Json(out))
 }
 
 /// The game profiles.

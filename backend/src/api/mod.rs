@@ -170,6 +170,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(replays::get_replay))
         .routes(routes!(replays::download_replay))
         .routes(routes!(catalog::presets))
+        .routes(routes!(catalog::budgets))
         .routes(routes!(catalog::profiles))
         .routes(routes!(catalog::profile))
         .routes(routes!(catalog::scenarios))

@@ -10,6 +10,7 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
+use swarm_learn::config::Budget as TrainBudget;
 use swarm_learn::RunSpec;
 use utoipa::ToSchema;
 
@@ -34,14 +35,19 @@ pub struct NewRunBody {
     pub method: String,
     /// v1..v100 (v4, v8, v12 are the paper's).
     pub scenario: String,
-    /// Training episodes, 1..=10,000,000.
-    pub episodes: u64,
+    /// Training episodes, 1..=10,000,000 (default: the budget's `train.episodes`).
+    pub episodes: Option<u64>,
     /// 0..=2^53-1.
     pub seed: u64,
     /// paper (default) or seed.
     pub profile: Option<String>,
-    /// `key=value` overrides of the game or learning config, at most 64.
+    /// `key=value` overrides of the game or learning config, at most 64 (they win
+    /// over the budget).
     pub overrides: Option<Vec<String>>,
+    /// The training schedule's name (`paper`, the default, or `long`: `GET /budgets`),
+    /// or an object with it and limits that stop the run: `{"name", "seconds",
+    /// "env_steps"}`.
+    #[schema(schema_with = budget_input_schema)]
     pub budget: Option<Budget>,
     /// Save every k-th training episode as a replay (0: none; default 10).
     pub replay_every: Option<u64>,
@@ -56,6 +62,21 @@ pub struct ResumeBody {
     pub episodes: Option<u64>,
     /// Overrides of the keys a resume may change (train.lr, train.episodes, ...).
     pub overrides: Option<Vec<String>>,
+}
+
+/// A budget in a request: a budget's name, or the [`Budget`] object.
+pub fn budget_input_schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+    use utoipa::openapi::schema::{OneOfBuilder, Ref, Schema};
+    let schema: Schema = OneOfBuilder::new()
+        .description(Some(
+            "A training schedule's name (`GET /budgets`; default `paper`), or the Budget \
+             object with it and limits",
+        ))
+        .item(crate::store::runs::budget_name_schema())
+        .item(Ref::from_schema_name("Budget"))
+        .build()
+        .into();
+    utoipa::openapi::RefOr::T(schema)
 }
 
 /// Checks a method name against the presets.
@@ -139,14 +160,16 @@ pub fn check_overrides(overrides: &[String]) -> ApiResult<()> {
     Ok(())
 }
 
-/// Resolves a run's spec, naming the override the validators refuse.
+/// Resolves a run's spec at `budget`, naming the override the validators refuse;
+/// `episodes` (if given) wins over the budget's.
 pub async fn resolve_spec(
     method: &str,
     scenario: &str,
     profile: &str,
+    budget: TrainBudget,
     seed: u64,
     overrides: &[String],
-    episodes: u64,
+    episodes: Option<u64>,
 ) -> ApiResult<RunSpec> {
     let (m, s, p, o) = (
         method.to_string(),
@@ -156,12 +179,12 @@ pub async fn resolve_spec(
     );
     tokio::task::spawn_blocking(move || {
         let mut all = o.clone();
-        all.push(format!("train.episodes={episodes}"));
-        RunSpec::new(&m, &s, &p, seed, &all).map_err(|e| {
+        all.extend(episodes.map(|e| format!("train.episodes={e}")));
+        RunSpec::with_budget(&m, &s, &p, budget, seed, &all).map_err(|e| {
             // Find which override it was: each alone, in order.
-            let bad = o
-                .iter()
-                .position(|one| RunSpec::new(&m, &s, &p, seed, std::slice::from_ref(one)).is_err());
+            let bad = o.iter().position(|one| {
+                RunSpec::with_budget(&m, &s, &p, budget, seed, std::slice::from_ref(one)).is_err()
+            });
             match bad {
                 Some(i) => ApiError::unprocessable(
                     "invalid_override",
@@ -195,7 +218,9 @@ pub async fn create_run(
 ) -> ApiResult<Response> {
     check_method("method", &b.method)?;
     check_scenario("scenario", &b.scenario)?;
-    check_range("episodes", b.episodes, 1, MAX_EPISODES)?;
+    if let Some(e) = b.episodes {
+        check_range("episodes", e, 1, MAX_EPISODES)?;
+    }
     check_range("seed", b.seed, 0, MAX_SEED)?;
     let profile = b.profile.clone().unwrap_or_else(|| "paper".into());
     check_profile("profile", &profile)?;
@@ -217,6 +242,7 @@ pub async fn create_run(
         &b.method,
         &b.scenario,
         &profile,
+        b.budget.as_ref().and_then(|x| x.name).unwrap_or_default(),
         b.seed,
         &overrides,
         b.episodes,

@@ -2,7 +2,7 @@
 //! evaluations, and checkpoint references.
 
 use super::{json_col, json_opt, Store, StoreResult};
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 use sqlx::any::AnyRow;
 use sqlx::{Any, AssertSqlSafe, Row, Transaction};
 use swarm_learn::trainer::EpisodeMetrics;
@@ -19,16 +19,76 @@ pub const RUN_STATUSES: &[&str] = &[
     "stopped",
 ];
 
-/// A limit on a run's training; when it runs out the run stops (`stop_reason` budget).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
+/// A run's budget: the training schedule it was resolved with (learning.md's
+/// "Budgets") and limits on its training; when a limit runs out the run stops
+/// (`stop_reason` budget). A request may give the schedule's name alone: `"long"` is
+/// `{"name": "long"}`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, ToSchema)]
 pub struct Budget {
+    /// The training schedule: `paper` (learning.md's, the default) or `long` (`GET
+    /// /budgets`). Every run inserted since budgets exist records it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(schema_with = budget_name_schema)]
+    pub name: Option<swarm_learn::config::Budget>,
     /// Training seconds (1..=2,592,000).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seconds: Option<u64>,
     /// Environment steps (1..=10^12).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub env_steps: Option<u64>,
+}
+
+/// The schema of a budget's name: a string, one of the budgets.
+pub fn budget_name_schema() -> utoipa::openapi::schema::Object {
+    use utoipa::openapi::schema::{ObjectBuilder, Type};
+    ObjectBuilder::new()
+        .schema_type(Type::String)
+        .enum_values(Some(swarm_learn::config::budget_names()))
+        .description(Some(
+            "A training schedule (learning.md, \"Budgets\"; `GET /budgets`): `paper`, \
+             learning.md's, the default; `long`, the longer recipe",
+        ))
+        .build()
+}
+
+impl<'de> Deserialize<'de> for Budget {
+    /// The object, or a budget's name alone (an unknown name is an unknown variant).
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{self, IntoDeserializer, MapAccess, Visitor};
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Fields {
+            #[serde(default)]
+            name: Option<swarm_learn::config::Budget>,
+            #[serde(default)]
+            seconds: Option<u64>,
+            #[serde(default)]
+            env_steps: Option<u64>,
+        }
+        struct Either;
+        impl<'de> Visitor<'de> for Either {
+            type Value = Budget;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a budget's name or an object {\"name\", \"seconds\", \"env_steps\"}")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Budget, E> {
+                let name = swarm_learn::config::Budget::deserialize(v.into_deserializer())?;
+                Ok(Budget {
+                    name: Some(name),
+                    ..Budget::default()
+                })
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Budget, A::Error> {
+                let f = Fields::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                Ok(Budget {
+                    name: f.name,
+                    seconds: f.seconds,
+                    env_steps: f.env_steps,
+                })
+            }
+        }
+        d.deserialize_any(Either)
+    }
 }
 
 /// A training run, as the API shows it.
@@ -61,6 +121,8 @@ pub struct Run {
     pub error: Option<String>,
     /// Leases of its job that were lost (a crash, a shutdown's release is not one).
     pub attempts: i64,
+    /// Its training schedule and limits (null for runs stored before budgets existed:
+    /// those are `paper`).
     pub budget: Option<Budget>,
     pub replay_every: i64,
     pub device: String,
@@ -127,6 +189,7 @@ pub struct NewRun<'a> {
     pub overrides: &'a [String],
     pub config_toml: &'a str,
     pub final_eval: Option<&'a swarm_learn::eval::Seeds>,
+    /// Its limits; the stored budget's name is always the spec's.
     pub budget: Option<&'a Budget>,
     pub replay_every: u64,
     pub device: &'a str,
@@ -181,6 +244,10 @@ impl Store {
         r: NewRun<'_>,
     ) -> StoreResult<i64> {
         let spec = serde_json::to_string(r.spec).expect("a spec serialises");
+        let budget = Budget {
+            name: Some(r.spec.budget),
+            ..r.budget.cloned().unwrap_or_default()
+        };
         let sql = self.sql(
             "INSERT INTO runs (origin, batch_id, method, scenario, n, seed, profile, overrides, spec, \
              config_toml, final_eval, episodes, status, budget, replay_every, device, folder, \
@@ -204,10 +271,7 @@ impl Store {
             )
             .bind(r.spec.learn.train.episodes as i64)
             .bind(r.status)
-            .bind(
-                r.budget
-                    .map(|b| serde_json::to_string(b).expect("a budget serialises")),
-            )
+            .bind(serde_json::to_string(&budget).expect("a budget serialises"))
             .bind(r.replay_every as i64)
             .bind(r.device)
             .bind(r.folder)

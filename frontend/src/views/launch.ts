@@ -1,11 +1,11 @@
-// The launch view: a form for one training run (preset, scale, seed, episodes,
-// overrides with the config keys as hints) and one for a batch grid (methods x
-// scales x seeds), each showing the API's validation message at the field it names;
-// and the queue.
+// The launch view: a form for one training run (preset, scale, seed, budget,
+// episodes, overrides with the config keys as hints) and one for a batch grid
+// (methods x scales x seeds at a budget), each showing the API's validation message
+// at the field it names; and the queue.
 
-import { ApiError, get, post, type Batch, type ConfigKey, type Preset, type Queue, type Run, type Scenarios } from "../api";
+import { ApiError, get, post, type Batch, type Budget, type ConfigKey, type Preset, type Queue, type Run, type Scenarios } from "../api";
 import { fill, h } from "../dom";
-import { fieldTarget, gridCells, intValue, parseOverrides } from "../launchForm";
+import { budgetHint, fieldTarget, gridCells, intValue, parseOverrides } from "../launchForm";
 import { navigate } from "../router";
 
 /** Clears a form's error marks, then marks the control an API error names. */
@@ -29,8 +29,24 @@ function showError(form: HTMLElement, e: unknown, overrideLines?: number[]): voi
   where.after(msg);
 }
 
-function labelled(title: string, control: HTMLElement, hint?: string): HTMLElement {
-  return h("label", {}, h("span", {}, title), control, hint ? h("small.muted", {}, hint) : null);
+function labelled(title: string, control: HTMLElement, hint?: string | HTMLElement): HTMLElement {
+  const note = typeof hint === "string" ? h("small.muted", {}, hint) : (hint ?? null);
+  return h("label", {}, h("span", {}, title), control, note);
+}
+
+/** A budget select, its hint, and an episodes field whose placeholder is the budget's episodes (blank: the budget's). */
+function budgetControls(budgets: Budget[]): { select: HTMLSelectElement; hint: HTMLElement; episodes: HTMLInputElement } {
+  const select = h("select", { name: "budget" }, budgets.map((b) => h("option", { value: b.name }, b.name)));
+  const hint = h("small.muted", {});
+  const episodes = h("input", { name: "episodes", value: "", inputmode: "numeric", size: 8 });
+  const show = () => {
+    const b = budgets.find((x) => x.name === select.value);
+    hint.textContent = budgetHint(b);
+    episodes.placeholder = b ? String(b.episodes) : "";
+  };
+  select.addEventListener("change", show);
+  show();
+  return { select, hint, episodes };
 }
 
 export function launchView(root: HTMLElement): () => void {
@@ -42,7 +58,12 @@ export function launchView(root: HTMLElement): () => void {
   root.append(h("h1", {}, "Launch"), h("div.grid2", {}, runForm, batchForm), h("h2", {}, "Queue"), queue);
 
   async function setup(): Promise<void> {
-    const [presets, sc, keys] = await Promise.all([get<Preset[]>("/presets"), get<Scenarios>("/scenarios"), get<ConfigKey[]>("/config/keys")]);
+    const [presets, sc, keys, budgets] = await Promise.all([
+      get<Preset[]>("/presets"),
+      get<Scenarios>("/scenarios"),
+      get<ConfigKey[]>("/config/keys"),
+      get<Budget[]>("/budgets"),
+    ]);
     if (!alive) return;
     const datalist = h(
       "datalist",
@@ -62,7 +83,8 @@ export function launchView(root: HTMLElement): () => void {
     describe();
     const scenario = h("input", { name: "scenario", list: "scales", value: sc.scenarios[0]?.name ?? "v4", size: 6 });
     const seed = h("input", { name: "seed", value: "0", inputmode: "numeric", size: 8 });
-    const episodes = h("input", { name: "episodes", value: "200", inputmode: "numeric", size: 8 });
+    const runBudget = budgetControls(budgets);
+    const episodes = runBudget.episodes;
     const overrides = h("textarea", { name: "overrides", rows: 4, placeholder: "key=value, one per line (e.g. train.lr=0.0005)" });
     const oneKey = h("input", { list: "config-keys", placeholder: "add a config key…", size: 30 });
     oneKey.addEventListener("change", () => {
@@ -80,7 +102,8 @@ export function launchView(root: HTMLElement): () => void {
       presetInfo,
       labelled("scale", scenario, `v4, v8, v12 or vN up to v${sc.n_max}`),
       labelled("seed", seed),
-      labelled("episodes", episodes),
+      labelled("budget", runBudget.select, runBudget.hint),
+      labelled("episodes", episodes, "blank: the budget's"),
       labelled("overrides", overrides),
       oneKey,
       h("div.form-error-slot", {}),
@@ -94,8 +117,9 @@ export function launchView(root: HTMLElement): () => void {
         method: method.value,
         scenario: scenario.value.trim(),
         seed: intValue(seed.value) ?? seed.value,
-        episodes: intValue(episodes.value) ?? episodes.value,
+        budget: runBudget.select.value,
       };
+      if (episodes.value.trim()) body.episodes = intValue(episodes.value) ?? episodes.value;
       if (ov.values.length) body.overrides = ov.values;
       showError(runForm, null);
       result.textContent = "";
@@ -117,7 +141,8 @@ export function launchView(root: HTMLElement): () => void {
     const methods = checks("methods", presets.map((p) => p.name), ["ours"]);
     const scales = checks("scenarios", sc.scenarios.map((s) => s.name), ["v4"]);
     const seeds = h("input", { name: "seeds", value: "3", inputmode: "numeric", size: 6 });
-    const bEpisodes = h("input", { name: "episodes", value: "200", inputmode: "numeric", size: 8 });
+    const batchBudget = budgetControls(budgets);
+    const bEpisodes = batchBudget.episodes;
     const bOverrides = h("textarea", { name: "overrides", rows: 2, placeholder: "key=value, one per line" });
     const cells = h("p.muted", {});
     const picked = (el: HTMLElement) => [...el.querySelectorAll<HTMLInputElement>("input:checked")].map((i) => i.value);
@@ -134,7 +159,8 @@ export function launchView(root: HTMLElement): () => void {
       labelled("methods", methods),
       labelled("scales", scales),
       labelled("seeds", seeds, "seeds 0..K-1 of every cell"),
-      labelled("episodes", bEpisodes, "per cell"),
+      labelled("budget", batchBudget.select, batchBudget.hint),
+      labelled("episodes", bEpisodes, "per cell; blank: the budget's"),
       labelled("overrides", bOverrides),
       cells,
       h("div.form-error-slot", {}),
@@ -148,8 +174,9 @@ export function launchView(root: HTMLElement): () => void {
         methods: picked(methods),
         scenarios: picked(scales),
         seeds: intValue(seeds.value) ?? seeds.value,
-        episodes: intValue(bEpisodes.value) ?? bEpisodes.value,
+        budget: batchBudget.select.value,
       };
+      if (bEpisodes.value.trim()) body.episodes = intValue(bEpisodes.value) ?? bEpisodes.value;
       if (ov.values.length) body.overrides = ov.values;
       showError(batchForm, null);
       bResult.textContent = "";

@@ -62,6 +62,7 @@ export function runView(root: HTMLElement, params: Record<string, string>): () =
         row("training time", duration(r.train_seconds)),
         row("env steps", String(r.env_steps)),
         row("profile", r.profile),
+        row("budget", r.budget?.name ?? "paper"),
         row("overrides", r.overrides.length ? r.overrides.join(", ") : "none"),
         r.batch_id ? row("batch", h("a", { href: `/runs?batch=${r.batch_id}` }, `#${r.batch_id}`)) : null,
         r.error ? row("error", h("span.error", {}, r.error)) : null,
