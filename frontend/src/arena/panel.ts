@@ -89,7 +89,7 @@ export class ArenaPanel {
       return;
     }
     const { decision: d, frame } = decided;
-    const names = actionNames(d.q.length, this.actions);
+    const names = actionNames(d.q.length, this.actions, d.agent, this.renderer?.n);
     const bars = qBars(d.q, d.avail);
     const att = d.attention;
     fill(
@@ -105,7 +105,7 @@ export class ArenaPanel {
             `div.qbar${d.avail[i] === false ? ".unavail" : ""}`,
             { title: d.avail[i] === false ? "not available at this decision point" : "" },
             h("span", {}, names[i]),
-            h("div.track", {}, h("div", { style: `width:${(100 * bars[i]).toFixed(0)}%;background:${MACRO_COLOURS[names[i]] ?? "#94a3b8"}${d.avail[i] === false ? ";opacity:.3" : ""}` })),
+            h("div.track", {}, h("div", { style: `width:${(100 * bars[i]).toFixed(0)}%;background:${MACRO_COLOURS[names[i].split(" ")[0]] ?? "#94a3b8"}${d.avail[i] === false ? ";opacity:.3" : ""}` })),
             h("span.num", {}, d.avail[i] === false ? `(${q.toFixed(2)})` : q.toFixed(2)),
           ),
         ),

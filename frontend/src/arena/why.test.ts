@@ -24,6 +24,14 @@ describe("why", () => {
     expect(actionNames(15)[14]).toBe("a14");
   });
 
+  it("labels targeted macro-actions by the robot of each row", () => {
+    // Agent 1 of 3 per team: rows self, B0, B2, R0, R1, R2.
+    expect(actionNames(10, undefined, 1, 3)).toEqual([
+      "search", "escape", "support", "chase", "self", "support B0", "support B2", "chase R0", "chase R1", "chase R2",
+    ]);
+    expect(actionNames(10)[9]).toBe("a9");
+  });
+
   it("scales Q bars over the available actions", () => {
     expect(qBars([1, 3, 100, 2], [true, true, false, true])).toEqual([0.1, 1, 0, 0.55]);
     expect(qBars([2, 2], [true, true])).toEqual([1, 1]);

@@ -15,9 +15,24 @@ export function lastDecision(frames: Frame[], pos: number, agent: number): { fra
   return null;
 }
 
-/** Names of a decision's actions: the macro-actions, or command indices under primitive timing. */
-export function actionNames(count: number, actions: string[] = MACRO_ACTIONS): string[] {
-  return count === actions.length ? actions : Array.from({ length: count }, (_, i) => `a${i}`);
+/**
+ * Names of a decision's actions: the macro-actions; with targeted macro-actions
+ * (`macro_actions.targeted`, the four then one per observation row: self, allies by
+ * index, enemies by index) "support B<j>" or "chase R<j>" for agent `agent` of `n`
+ * per team; otherwise command indices under primitive timing.
+ */
+export function actionNames(count: number, actions: string[] = MACRO_ACTIONS, agent?: number, n?: number): string[] {
+  if (count === actions.length) return actions;
+  if (agent !== undefined && n !== undefined && count === actions.length + 2 * n) {
+    const allies = Array.from({ length: n }, (_, j) => j).filter((j) => j !== agent);
+    const rows = [
+      "self",
+      ...allies.map((j) => `support B${j}`),
+      ...Array.from({ length: n }, (_, j) => `chase R${j}`),
+    ];
+    return [...actions, ...rows];
+  }
+  return Array.from({ length: count }, (_, i) => `a${i}`);
 }
 
 /** Bar lengths 0..1 for Q-values: the span from the lowest to the highest available one. */
