@@ -21,7 +21,7 @@ pub enum Budget {
     /// learning.md's schedule (90 episodes), the faithful reproduction: the defaults.
     #[default]
     Paper,
-    /// The schedule meant to make `ours` beat the yardsticks (provisional values).
+    /// More experience: 300 episodes on fresh layouts (`configs/budgets/long.toml`).
     Long,
 }
 
@@ -41,9 +41,7 @@ impl Budget {
     pub fn about(self) -> &'static str {
         match self {
             Budget::Paper => "learning.md's schedule (90 episodes), the faithful reproduction",
-            Budget::Long => {
-                "the schedule meant to beat the yardsticks (provisional until issue 15's measurements)"
-            }
+            Budget::Long => "300 episodes on a fresh layout every episode, for more experience",
         }
     }
 

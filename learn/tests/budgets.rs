@@ -42,10 +42,9 @@ fn learning_md_schedule() -> TrainConfig {
 /// What `learn/configs/budgets/long.toml` documents.
 fn long_schedule() -> TrainConfig {
     TrainConfig {
-        episodes: 600,
+        episodes: 300,
         fixed_layout: false,
-        eps_anneal: 0.3,
-        eval_every: 50,
+        eval_every: 30,
         ..learning_md_schedule()
     }
 }
@@ -110,7 +109,7 @@ fn a_set_override_beats_the_budget() {
     .unwrap();
     assert_eq!(spec.budget, Budget::Long);
     assert_eq!(spec.learn.train.eval_every, 5);
-    assert_eq!(spec.learn.train.episodes, 600);
+    assert_eq!(spec.learn.train.episodes, 300);
 }
 
 #[test]
