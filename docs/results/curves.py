@@ -1,0 +1,124 @@
+"""Win rate against training episodes per scale, with the yardsticks as lines.
+
+Reads the protocol runs of docs/results/protocol.sh (one JSON line per run, files
+named ARM-SCALE.jsonl in docs/results/curves/runs/, their run folders' train.jsonl
+beside them when present), the yardsticks' evaluations on the same protocol layouts
+(yard-POLICY-SCALE.json) and the plain `ours` cells of docs/results/table2/; writes
+docs/results/curves/curve.csv (protocol win rate per arm and budget, mean and std over
+seeds), validation.csv (the periodic greedy evaluations on the 20 validation layouts
+during training, mean over seeds) and one figure per scale (SCALE.png).
+Usage: python3 docs/results/curves.py   (needs matplotlib)
+"""
+import csv, glob, json, os, statistics
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.join(HERE, "curves")
+RUNS = os.path.join(OUT, "runs")
+BOUND = {"v4": 0.42, "v8": 0.83, "v12": 0.85}  # winnable bound, learning.md
+ARMS = {  # file stem -> (label, colour)
+    "plain-paper": ("ours, plain four", "#64748b"),
+    "targeted-paper": ("ours, targeted", "#2563eb"),
+    "targeted-long": ("ours, targeted", "#2563eb"),
+}
+
+
+def protocol_points():
+    rows = []
+    for scale in ["v4", "v8", "v12"]:
+        plain = []
+        for d in sorted(glob.glob(os.path.join(HERE, "table2", "cells", f"ours-{scale}-s*"))):
+            plain.append(json.load(open(os.path.join(d, "eval.json")))["win_rate_mean"])
+        if plain:
+            rows.append((scale, "plain-paper", 90, plain))
+        for arm, budget, episodes in [("targeted", "paper", 90), ("targeted", "long", 300)]:
+            path = os.path.join(RUNS, f"{arm}-{budget}-{scale}.jsonl")
+            if os.path.exists(path):
+                w = [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
+                if w:
+                    rows.append((scale, f"{arm}-{budget}", episodes, w))
+    return rows
+
+
+def validation_rows():
+    """Periodic evaluations: plain from the table2 cells' evals.csv, targeted from
+    the validation CSVs written next to the runs (validation-ARM-BUDGET-SCALE.csv)."""
+    out = []
+    for scale in ["v4", "v8", "v12"]:
+        by_ep = {}
+        for d in glob.glob(os.path.join(HERE, "table2", "cells", f"ours-{scale}-s*")):
+            for r in csv.DictReader(open(os.path.join(d, "evals.csv"))):
+                by_ep.setdefault(int(r["episode"]), []).append(float(r["win_rate"]))
+        out += [(scale, "plain-paper", e, v) for e, v in sorted(by_ep.items())]
+        for path in glob.glob(os.path.join(RUNS, f"validation-*-{scale}.csv")):
+            arm = os.path.basename(path)[len("validation-"):-len(f"-{scale}.csv")]
+            by_ep = {}
+            for r in csv.DictReader(open(path)):
+                by_ep.setdefault(int(r["episode"]), []).append(float(r["win_rate"]))
+            out += [(scale, arm, e, v) for e, v in sorted(by_ep.items())]
+    return out
+
+
+def yardsticks(scale):
+    y = {}
+    for p in ["chase", "rule", "random"]:
+        path = os.path.join(RUNS, f"yard-{p}-{scale}.json")
+        if os.path.exists(path):
+            y[p] = json.load(open(path))["win_rate_mean"]
+    return y
+
+
+def main():
+    pts, val = protocol_points(), validation_rows()
+    with open(os.path.join(OUT, "curve.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["scale", "arm", "episodes", "seeds", "win_rate_mean", "win_rate_std", "per_seed"])
+        for scale, arm, e, v in pts:
+            sd = statistics.stdev(v) if len(v) > 1 else 0.0
+            w.writerow([scale, arm, e, len(v), f"{statistics.mean(v):.4f}", f"{sd:.4f}", " ".join(f"{x:.2f}" for x in v)])
+        for scale in ["v4", "v8", "v12"]:
+            for p, x in yardsticks(scale).items():
+                w.writerow([scale, f"yardstick-{p}", "", "", f"{x:.4f}", "", ""])
+            w.writerow([scale, "winnable-bound", "", "", f"{BOUND[scale]:.4f}", "", ""])
+    with open(os.path.join(OUT, "validation.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["scale", "arm", "episode", "seeds", "win_rate_mean"])
+        for scale, arm, e, v in val:
+            w.writerow([scale, arm, e, len(v), f"{statistics.mean(v):.4f}"])
+    for scale in ["v4", "v8", "v12"]:
+        fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+        for arm in ["plain-paper", "targeted-paper", "targeted-long"]:
+            label, colour = ARMS[arm]
+            v = [(e, statistics.mean(x)) for s, a, e, x in val if s == scale and a == arm and len(x) > 0]
+            if v:
+                ax.plot([e for e, _ in v], [x for _, x in v], color=colour, alpha=0.35, lw=1,
+                        ls="-" if arm != "plain-paper" else ":")
+        for s, arm, e, v in pts:
+            if s != scale:
+                continue
+            label, colour = ARMS[arm]
+            m = statistics.mean(v)
+            sd = statistics.stdev(v) if len(v) > 1 else 0.0
+            ax.errorbar([e], [m], yerr=[sd], fmt="o" if "targeted" in arm else "s", color=colour, capsize=4,
+                        label=f"{label}, {arm.split('-')[1]} budget: {100*m:.1f} % ({len(v)} seeds)")
+        styles = {"chase": ("#dc2626", "--"), "rule": ("#16a34a", "--"), "random": ("#a3a3a3", ":")}
+        for p, x in yardsticks(scale).items():
+            c, ls = styles[p]
+            ax.axhline(x, color=c, ls=ls, lw=1.2, label=f"{'always chase' if p == 'chase' else p}: {100*x:.0f} %")
+        ax.axhline(BOUND[scale], color="#7c3aed", ls="-.", lw=1, label=f"winnable bound: {100*BOUND[scale]:.0f} %")
+        ax.set_xlim(0, 320)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("training episodes")
+        ax.set_ylabel("win rate")
+        ax.set_title(f"{scale.upper()}: protocol win rate (markers, 100 layouts) and validation (thin lines, 20 layouts)", fontsize=8.5)
+        ax.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(os.path.join(OUT, f"{scale}.png"))
+        plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
