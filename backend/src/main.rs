@@ -15,6 +15,9 @@ mod jobs;
 mod live;
 mod local;
 mod queue;
+mod replay_cmd;
+#[cfg(feature = "rerun")]
+mod rerun_export;
 mod serve;
 mod sim;
 mod store;
@@ -63,6 +66,9 @@ enum Command {
     /// The configuration: every key `--set` takes, with its default, allowed values and meaning.
     #[command(subcommand)]
     Config(config_cmd::ConfigCommand),
+    /// Replays: export one to the Rerun `.rrd` format (a build with `--features rerun`).
+    #[command(subcommand)]
+    Replay(replay_cmd::ReplayCommand),
 }
 
 /// Folds clap's error text into one line: its first line names the problem; when it
@@ -182,6 +188,7 @@ fn main() -> ExitCode {
         Command::Bench(cmd) => bench::run(cmd),
         Command::Bound(args) => bound::run(args),
         Command::Config(cmd) => config_cmd::run(cmd),
+        Command::Replay(cmd) => replay_cmd::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

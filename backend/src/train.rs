@@ -113,6 +113,8 @@ pub struct TrainArgs {
     /// Data folder of the store's checkpoints (default: the one `swarm serve` uses).
     #[arg(long, value_name = "DIR", requires = "db")]
     pub data: Option<PathBuf>,
+    #[command(flatten)]
+    pub rerun: crate::replay_cmd::RerunArgs,
 }
 
 /// The files of a run folder that `--force` removes.
@@ -360,6 +362,7 @@ fn stop_signal() -> Option<(&'static str, u8)> {
 }
 
 pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
+    let live = args.rerun.start()?;
     if let Some(t) = args.threads.filter(|t| *t > 1) {
         return Err(CliError::Input(format!(
             "--threads {t}: this build runs the networks on one thread (burn's flex backend without `rayon`); use --threads 1"
@@ -497,7 +500,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
         if trainer.is_finished() {
             break None;
         }
-        let m = trainer.train_episode()?;
+        let m = crate::replay_cmd::train_episode(&mut trainer, live.as_ref())?;
         csv.write_all(m.csv_row().as_bytes()).map_err(&csv_err)?;
         if let Some(row) = m.eval_row() {
             evals.write_all(row.as_bytes()).map_err(&evals_err)?;
