@@ -409,7 +409,10 @@ fn train_budget_picks_a_schedule_that_the_run_records() {
     assert_eq!(train["episodes"], 1, "--episodes wins over the budget");
     assert_eq!(train["eval_every"], 7, "--set wins over the budget");
     assert_eq!(train["fixed_layout"], false, "the budget's value");
-    assert!((train["eps_anneal"].as_f64().unwrap() - 0.3).abs() < 1e-6);
+    assert!(
+        (train["eps_anneal"].as_f64().unwrap() - 0.5).abs() < 1e-6,
+        "long keeps the paper's epsilon schedule"
+    );
     // A resume keeps the run's budget.
     let out = swarm(&["train", "--resume", d, "--episodes", "2", "--json"]);
     assert!(out.status.success(), "{}", stderr(&out));
