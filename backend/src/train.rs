@@ -361,6 +361,23 @@ fn stop_signal() -> Option<(&'static str, u8)> {
     }
 }
 
+/// The spec of a new run: the method, scenario and profile at the budget, with
+/// `--episodes` as `train.episodes` after the `--set` overrides.
+fn new_spec(args: &TrainArgs) -> Result<RunSpec, CliError> {
+    let mut set = args.set.clone();
+    if let Some(e) = args.episodes {
+        set.push(format!("train.episodes={e}"));
+    }
+    Ok(RunSpec::with_budget(
+        &args.method,
+        &args.scenario,
+        &args.profile,
+        args.budget,
+        args.seed,
+        &set,
+    )?)
+}
+
 pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
     let live = args.rerun.start()?;
     if let Some(t) = args.threads.filter(|t| *t > 1) {
@@ -375,18 +392,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
                 "--db: the store's workers train on cpu".into(),
             ));
         }
-        let mut set = args.set.clone();
-        if let Some(e) = args.episodes {
-            set.push(format!("train.episodes={e}"));
-        }
-        let spec = RunSpec::with_budget(
-            &args.method,
-            &args.scenario,
-            &args.profile,
-            args.budget,
-            args.seed,
-            &set,
-        )?;
+        let spec = new_spec(&args)?;
         let data = args.data.clone().unwrap_or_else(crate::serve::default_data);
         return crate::local::train(spec, &args.profile, &args.set, db, &data, args.json);
     }
@@ -455,18 +461,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), CliError> {
                 .clone()
                 .expect("clap requires --out without --resume");
             check_out(&dir, args.force)?;
-            let mut set = args.set.clone();
-            if let Some(e) = args.episodes {
-                set.push(format!("train.episodes={e}"));
-            }
-            let spec = RunSpec::with_budget(
-                &args.method,
-                &args.scenario,
-                &args.profile,
-                args.budget,
-                args.seed,
-                &set,
-            )?;
+            let spec = new_spec(&args)?;
             let trainer = Trainer::new(spec, &dev)?;
             write_run_files(&dir, &trainer.spec, args.force)?;
             let ckpt = dir.join("checkpoint");
