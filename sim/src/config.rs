@@ -16,6 +16,11 @@ pub const BUILTIN_PROFILES: &[(&str, &str)] = &[
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GameConfig {
+    /// The low level that drives every robot: `"planner"` (the reactive planner) or
+    /// `"learned:DIR"` (a pilot saved by `swarm train-lowlevel`; `swarm-learn` loads it
+    /// into the scenario). Configs written before the switch existed read as `planner`.
+    #[serde(default = "default_lowlevel")]
+    pub lowlevel: String,
     pub world: WorldConfig,
     pub robot: RobotConfig,
     pub perception: PerceptionConfig,
@@ -269,8 +274,18 @@ impl GameConfig {
     }
 }
 
+fn default_lowlevel() -> String {
+    "planner".to_string()
+}
+
 impl Validate for GameConfig {
     fn validate(&self) -> Result<(), ConfigError> {
+        crate::lowlevel::LowLevel::parse(&self.lowlevel).map_err(|message| {
+            ConfigError::Invalid {
+                key: "lowlevel".into(),
+                message,
+            }
+        })?;
         let w = &self.world;
         check_range("world.dt", w.dt, 0.0, 1.0, true)?;
         check_range("world.episode_steps", w.episode_steps, 1, 1_000_000, false)?;

@@ -10,6 +10,7 @@ use crate::dynamics::{self, Command};
 use crate::expert;
 use crate::macro_action::{self, avail, ends, MacroAction, Sight, N_MACRO};
 use crate::perception::{self, obs_features, Perception, STATE_FEATURES};
+use crate::lowlevel::{self, LowLevel};
 use crate::planner;
 use crate::record::{Frame, Recording, RECORDING_VERSION};
 use crate::spawn;
@@ -150,6 +151,8 @@ pub struct Env {
     sights: Vec<Sight>,
     /// `primitive` timing: each blue agent's command for the step being taken.
     primitive: Vec<Command>,
+    /// The learned low level's observations of this step.
+    pilot_obs: Vec<f32>,
 }
 
 /// Seeds of the layout and episode random streams derived from one seed.
@@ -188,6 +191,11 @@ impl Env {
                 "red is the expert team; it cannot take decisions".into(),
             ));
         }
+        if let (LowLevel::Learned(dir), None) = (scenario.low_level(), &scenario.pilot) {
+            return Err(SimError::Scenario(format!(
+                "lowlevel = \"learned:{dir}\" needs its pilot loaded into the scenario (swarm-learn's `lowlevel::attach`)"
+            )));
+        }
         let world = World {
             scenario,
             robots: Vec::new(),
@@ -208,6 +216,7 @@ impl Env {
             prev_p: Vec::new(),
             sights: Vec::new(),
             primitive: Vec::new(),
+            pilot_obs: Vec::new(),
         })
     }
 
@@ -497,7 +506,8 @@ impl Env {
         //    blue's own commands under primitive timing.
         let primitive =
             cfg.macro_actions.timing == Timing::Primitive && self.opts.blue == Control::Agents;
-        let commands: Vec<Command> = (0..m)
+        let mut piloted = Vec::new();
+        let mut commands: Vec<Command> = (0..m)
             .map(|i| {
                 let r = &self.world.robots[i];
                 let idle = (r.team == Team::Blue && self.opts.blue == Control::Idle)
@@ -506,11 +516,31 @@ impl Env {
                     Command::default()
                 } else if r.team == Team::Blue && primitive {
                     self.primitive[i]
+                } else if sc.pilot.is_some() {
+                    piloted.push(i);
+                    Command::default()
                 } else {
                     planner::plan(&self.world, i, r.subgoal)
                 }
             })
             .collect();
+        if let Some(pilot) = &sc.pilot {
+            // The learned low level: one batched call for every robot it drives.
+            let spec = pilot.spec();
+            let f = spec.features();
+            self.pilot_obs.resize(piloted.len() * f, 0.0);
+            for (k, &i) in piloted.iter().enumerate() {
+                let (t, is_goal) =
+                    lowlevel::steer_target(&self.world, i, self.world.robots[i].subgoal);
+                let out = &mut self.pilot_obs[k * f..(k + 1) * f];
+                lowlevel::observe(&self.world, i, t, is_goal, spec, out);
+            }
+            let mut out = vec![Command::default(); piloted.len()];
+            pilot.commands(&self.pilot_obs, &mut out);
+            for (&i, c) in piloted.iter().zip(out) {
+                commands[i] = c.clamped(&cfg.robot);
+            }
+        }
 
         // 3. Launches from the snapshot at step k.
         let mut launches = std::mem::take(&mut self.launches);
@@ -633,25 +663,13 @@ impl Env {
         self.outcome = outcome;
 
         // 8. Planning reward of the low level, per blue agent.
-        let eps_p = cfg.reward.eps_p;
         let planning_rewards: Vec<f32> = (0..n)
             .map(|i| {
                 let r = &self.world.robots[i];
                 if !was_alive[i] {
                     return 0.0;
                 }
-                let before = (r.subgoal - self.prev_p[i]).norm();
-                let r_pt = if before > 1e-3 {
-                    -(r.subgoal - r.p).norm() / before
-                } else {
-                    0.0
-                };
-                let r_pa = if collisions[i] {
-                    cfg.reward.collision_penalty
-                } else {
-                    0.0
-                };
-                eps_p * r_pt + (1.0 - eps_p) * r_pa
+                lowlevel::planning_reward(&cfg.reward, r.subgoal, self.prev_p[i], r.p, collisions[i])
             })
             .collect();
 

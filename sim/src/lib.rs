@@ -9,7 +9,8 @@
 //! - [`config`]: every number of the game, layered TOML profiles (`paper`, `seed`).
 //! - [`map`], [`geometry`]: maps and their walls as parry2d shapes in a BVH.
 //! - [`dynamics`], [`perception`], [`combat`]: the rules of eqs. 1-10, 7-8 and 26.
-//! - [`macro_action`], [`expert`], [`planner`], [`route`]: the high and low levels.
+//! - [`macro_action`], [`expert`], [`planner`], [`route`]: the high and low levels;
+//!   [`lowlevel`], [`nav`]: the learned low level's interface and navigation stage.
 //! - [`env`], [`batch`]: the env contract for learning, single and batched.
 //! - [`record`], [`rollout`]: recordings, and episodes with built-in blue players.
 //! - [`yardstick`]: the policies without learning that learned ones are compared with
@@ -25,8 +26,10 @@ pub mod error;
 pub mod expert;
 pub mod geometry;
 pub mod layers;
+pub mod lowlevel;
 pub mod macro_action;
 pub mod map;
+pub mod nav;
 pub mod perception;
 pub mod planner;
 pub mod record;

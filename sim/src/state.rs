@@ -112,6 +112,9 @@ pub struct Scenario {
     pub roadmap: Option<crate::route::Roadmap>,
     /// Robots per team.
     pub n: usize,
+    /// The learned low level when the config says `lowlevel = "learned:DIR"` (attached
+    /// by whoever loads it, see [`Scenario::with_pilot`]); None for the planner.
+    pub pilot: Option<Arc<dyn crate::lowlevel::Pilot>>,
 }
 
 impl Scenario {
@@ -143,7 +146,30 @@ impl Scenario {
             walls,
             roadmap,
             n,
+            pilot: None,
         }))
+    }
+
+    /// This scenario driven by `pilot` instead of the planner. Refused when the pilot
+    /// reads another observation layout than it can be given.
+    pub fn with_pilot(
+        &self,
+        pilot: Arc<dyn crate::lowlevel::Pilot>,
+    ) -> Result<Arc<Self>, crate::SimError> {
+        let spec = pilot.spec();
+        if spec.rays == 0 || spec.ray_range <= 0.0 || spec.neighbour_range <= 0.0 || spec.goal_range <= 0.0 {
+            return Err(crate::SimError::Scenario(format!(
+                "the learned low level has an unusable observation layout: {spec:?}"
+            )));
+        }
+        let mut sc = self.clone();
+        sc.pilot = Some(pilot);
+        Ok(Arc::new(sc))
+    }
+
+    /// The low level the config names.
+    pub fn low_level(&self) -> crate::lowlevel::LowLevel {
+        crate::lowlevel::LowLevel::parse(&self.cfg.lowlevel).unwrap_or(crate::lowlevel::LowLevel::Planner)
     }
 
     /// Parses `v4`, `v8`, `v12` or any `vN`.
