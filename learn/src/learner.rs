@@ -85,6 +85,11 @@ fn ints<const D: usize>(data: &[i64], shape: [usize; D], device: &Device) -> Ten
 /// threads would interleave their draws. Seeding and initialisation hold this lock.
 static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// Holds [`INIT`] while a network is seeded and initialised.
+pub(crate) fn init_lock() -> std::sync::MutexGuard<'static, ()> {
+    INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 /// The per-agent targets of a batch, computed on the host from its rewards, steps
 /// and flags: y[b, k, i] = C[b, k, i] + sum_j W[b, i, k, j] Q'_i(point j), over the
 /// trained points k < T and every point j <= T; `mask` is 1 where the sample trains.
@@ -476,6 +481,16 @@ fn collect_params<M: Module>(module: &M) -> HashMap<ParamId, Tensor<1>> {
 }
 
 /// target <- (1 - tau) target + tau online, parameter by parameter (same ids).
+/// The target network moved towards the online one: theta' <- (1 - tau) theta' + tau
+/// theta, for every parameter (detached: targets never take gradients).
+pub fn soft_update<M: Module>(target: M, online: &M, tau: f32) -> M {
+    let mut mapper = SoftUpdate {
+        online: collect_params(online),
+        tau,
+    };
+    target.map(&mut mapper).no_grad()
+}
+
 struct SoftUpdate {
     online: HashMap<ParamId, Tensor<1>>,
     tau: f32,

@@ -11,6 +11,8 @@
 //! - [`policy`], [`episode`], [`trainer`]: batched epsilon-greedy acting and the loop.
 //! - [`checkpoint`], [`eval`]: resume exactly; the paper's Table II protocol for a
 //!   learned policy or a yardstick.
+//! - [`lowlevel`]: the learned low level, MADDPG on the planning reward in the game's
+//!   navigation stage, and the pilot that replaces the reactive planner.
 //! - [`experiment`], [`report`]: the grid of methods x scales x seeds with the
 //!   yardsticks and the winnable bound, and its Table II, curves and figures.
 
@@ -23,6 +25,7 @@ pub mod ess;
 pub mod eval;
 pub mod experiment;
 pub mod learner;
+pub mod lowlevel;
 pub mod nets;
 pub mod policy;
 pub mod report;

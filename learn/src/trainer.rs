@@ -84,7 +84,11 @@ impl RunSpec {
         // The method's decision timing is the game's macro-action timing.
         let timing = learn.method.timing.game_name();
         game_set.insert(0, format!("macro_actions.timing={timing}"));
-        let sc = swarm_sim::scenario_from(scenario, profile, None, &game_set)?;
+        // Loading the learned low level here refuses a bad pilot folder when the run
+        // is specified (CLI, API, batch), not when a worker starts it.
+        let sc = crate::lowlevel::attach(swarm_sim::scenario_from(
+            scenario, profile, None, &game_set,
+        )?)?;
         Ok(RunSpec {
             method: method.to_string(),
             scenario: scenario.to_string(),
@@ -97,8 +101,10 @@ impl RunSpec {
         })
     }
 
+    /// The run's scenario, with the learned low level loaded when its game config says
+    /// `lowlevel = "learned:DIR"`.
     pub fn scenario(&self) -> Result<Arc<Scenario>, LearnError> {
-        Ok(Scenario::new(
+        crate::lowlevel::attach(Scenario::new(
             &self.scenario,
             self.game.clone(),
             Some(self.map.clone()),

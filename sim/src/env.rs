@@ -8,9 +8,9 @@ use crate::combat::{self, Launch};
 use crate::config::Timing;
 use crate::dynamics::{self, Command};
 use crate::expert;
+use crate::lowlevel::{self, LowLevel};
 use crate::macro_action::{self, avail, ends, MacroAction, Sight, N_MACRO};
 use crate::perception::{self, obs_features, Perception, STATE_FEATURES};
-use crate::lowlevel::{self, LowLevel};
 use crate::planner;
 use crate::record::{Frame, Recording, RECORDING_VERSION};
 use crate::spawn;
@@ -669,7 +669,13 @@ impl Env {
                 if !was_alive[i] {
                     return 0.0;
                 }
-                lowlevel::planning_reward(&cfg.reward, r.subgoal, self.prev_p[i], r.p, collisions[i])
+                lowlevel::planning_reward(
+                    &cfg.reward,
+                    r.subgoal,
+                    self.prev_p[i],
+                    r.p,
+                    collisions[i],
+                )
             })
             .collect();
 

@@ -195,19 +195,23 @@ pub fn planning_reward(
     } else {
         0.0
     };
-    let r_pa = if collided {
-        cfg.collision_penalty
-    } else {
-        0.0
-    };
+    let r_pa = if collided { cfg.collision_penalty } else { 0.0 };
     cfg.eps_p * r_pt + (1.0 - cfg.eps_p) * r_pa
 }
 
 /// Maps a unit action in [-1, 1]^2 (a tanh output) to a command within the bounds:
 /// v_bar = (a_0 + 1) / 2 v_max, omega_bar = a_1 omega_max.
 pub fn command_from_unit(a0: f32, a1: f32, robot: &RobotConfig) -> Command {
-    let a0 = if a0.is_finite() { a0.clamp(-1.0, 1.0) } else { -1.0 };
-    let a1 = if a1.is_finite() { a1.clamp(-1.0, 1.0) } else { 0.0 };
+    let a0 = if a0.is_finite() {
+        a0.clamp(-1.0, 1.0)
+    } else {
+        -1.0
+    };
+    let a1 = if a1.is_finite() {
+        a1.clamp(-1.0, 1.0)
+    } else {
+        0.0
+    };
     Command {
         v_bar: (a0 + 1.0) * 0.5 * robot.v_max,
         omega_bar: a1 * robot.omega_max,

@@ -272,7 +272,14 @@ impl NavEnv {
         out.resize(m * f, 0.0);
         for i in 0..m {
             let (t, is_goal) = self.targets[i];
-            lowlevel::observe(&self.world, i, t, is_goal, spec, &mut out[i * f..(i + 1) * f]);
+            lowlevel::observe(
+                &self.world,
+                i,
+                t,
+                is_goal,
+                spec,
+                &mut out[i * f..(i + 1) * f],
+            );
         }
     }
 

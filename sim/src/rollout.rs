@@ -80,6 +80,12 @@ pub struct EpisodeSummary {
     pub red_alive: usize,
     #[serde(rename = "return")]
     pub ret: f32,
+    /// Robot-steps of live robots (both teams) with a contact, and live robot-steps:
+    /// the low level's collision rate in battle.
+    #[serde(default)]
+    pub collisions: u64,
+    #[serde(default)]
+    pub robot_steps: u64,
 }
 
 /// Picks uniformly among the available macro-actions.
@@ -118,12 +124,16 @@ pub fn play_episode(
     let mut decisions: Vec<Option<MacroAction>> =
         vec![None; if blue == BlueKind::Expert { 0 } else { n }];
     let mut ret = 0.0;
+    let (mut collisions, mut robot_steps) = (0u64, 0u64);
     loop {
         for (i, d) in decisions.iter_mut().enumerate() {
             *d = obs.must_decide[i].then(|| blue.choose(&obs.avail[i], &mut rng));
         }
+        let alive = env.world().robots.iter().filter(|r| r.alive).count() as u64;
         let out = env.step(&decisions)?;
         ret += out.reward;
+        robot_steps += alive;
+        collisions += out.info.collisions.iter().filter(|c| **c).count() as u64;
         if out.done {
             let summary = EpisodeSummary {
                 episode,
@@ -133,6 +143,8 @@ pub fn play_episode(
                 blue_alive: out.info.blue_alive,
                 red_alive: out.info.red_alive,
                 ret,
+                collisions,
+                robot_steps,
             };
             return Ok((summary, env.take_recording()));
         }

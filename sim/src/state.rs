@@ -157,7 +157,11 @@ impl Scenario {
         pilot: Arc<dyn crate::lowlevel::Pilot>,
     ) -> Result<Arc<Self>, crate::SimError> {
         let spec = pilot.spec();
-        if spec.rays == 0 || spec.ray_range <= 0.0 || spec.neighbour_range <= 0.0 || spec.goal_range <= 0.0 {
+        if spec.rays == 0
+            || spec.ray_range <= 0.0
+            || spec.neighbour_range <= 0.0
+            || spec.goal_range <= 0.0
+        {
             return Err(crate::SimError::Scenario(format!(
                 "the learned low level has an unusable observation layout: {spec:?}"
             )));
@@ -169,7 +173,8 @@ impl Scenario {
 
     /// The low level the config names.
     pub fn low_level(&self) -> crate::lowlevel::LowLevel {
-        crate::lowlevel::LowLevel::parse(&self.cfg.lowlevel).unwrap_or(crate::lowlevel::LowLevel::Planner)
+        crate::lowlevel::LowLevel::parse(&self.cfg.lowlevel)
+            .unwrap_or(crate::lowlevel::LowLevel::Planner)
     }
 
     /// Parses `v4`, `v8`, `v12` or any `vN`.

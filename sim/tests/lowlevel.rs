@@ -62,26 +62,31 @@ fn the_battle_env_and_the_navigation_stage_pay_the_planning_reward() {
     // Two blue robots that overlap are pushed apart (a collision); a third drives freely.
     let sc = scenario(open_map(60.0, 40.0), 3, &[]);
     let layout = Layout {
-        blue: vec![pose(-0.45, 0.0, 0.0), pose(0.45, 0.0, 3.14159), pose(-20.0, 10.0, 0.0)],
-        red: vec![pose(20.0, -15.0, 0.0), pose(22.0, -15.0, 0.0), pose(24.0, -15.0, 0.0)],
+        blue: vec![
+            pose(-0.45, 0.0, 0.0),
+            pose(0.45, 0.0, std::f32::consts::PI),
+            pose(-20.0, 10.0, 0.0),
+        ],
+        red: vec![
+            pose(20.0, -15.0, 0.0),
+            pose(22.0, -15.0, 0.0),
+            pose(24.0, -15.0, 0.0),
+        ],
     };
     let mut env = env(&sc, Control::Expert, Control::Idle, &layout);
     let before: Vec<_> = env.world().robots.iter().map(|r| r.p).collect();
     let out = env.step(&[None, None, None]).unwrap();
     let w = env.world();
-    for i in 0..3 {
+    for (i, p0) in before.iter().enumerate().take(3) {
         let r = &w.robots[i];
-        let want = planning_reward(
-            &sc.cfg.reward,
-            r.subgoal,
-            before[i],
-            r.p,
-            out.info.collisions[i],
-        );
+        let want = planning_reward(&sc.cfg.reward, r.subgoal, *p0, r.p, out.info.collisions[i]);
         assert_eq!(out.planning_rewards[i], want, "blue {i}");
     }
     assert!(out.info.collisions[0] && out.info.collisions[1]);
-    assert!(out.planning_rewards[0] < -5.0, "a collision step costs 0.5 x 10");
+    assert!(
+        out.planning_rewards[0] < -5.0,
+        "a collision step costs 0.5 x 10"
+    );
 
     // The navigation stage: the same formula towards the step's steering target.
     let sc = scenario_from("v4", "paper", None, &[]).unwrap();
@@ -125,8 +130,19 @@ fn the_primitive_observation_sees_target_motion_walls_and_neighbours() {
     let s = spec();
     let mut o = vec![f32::NAN; s.features()];
     // Target 5 m behind the robot (-x).
-    observe(env.world(), 0, nalgebra::Point2::new(-5.0, 0.0), true, &s, &mut o);
-    assert!((o[0] + 1.0).abs() < 1e-6 && o[1].abs() < 1e-6, "bearing behind: {:?}", &o[..2]);
+    observe(
+        env.world(),
+        0,
+        nalgebra::Point2::new(-5.0, 0.0),
+        true,
+        &s,
+        &mut o,
+    );
+    assert!(
+        (o[0] + 1.0).abs() < 1e-6 && o[1].abs() < 1e-6,
+        "bearing behind: {:?}",
+        &o[..2]
+    );
     assert!((o[2] - 0.5).abs() < 1e-6, "5 m of a 10 m scale");
     assert_eq!(o[3], 1.0, "the target is the goal");
     assert_eq!(&o[4..7], &[0.0, 0.0, 0.0], "standing still");
@@ -138,7 +154,10 @@ fn the_primitive_observation_sees_target_motion_walls_and_neighbours() {
     assert_eq!(rays[6], 0.0, "nothing to the right");
     // Neighbour 1: robot 1, 1.5 m ahead: (0.375, 0) of a 4 m range, present.
     let nb = &o[15..20];
-    assert!((nb[0] - 0.375).abs() < 1e-6 && nb[1].abs() < 1e-6 && nb[4] == 1.0, "{nb:?}");
+    assert!(
+        (nb[0] - 0.375).abs() < 1e-6 && nb[1].abs() < 1e-6 && nb[4] == 1.0,
+        "{nb:?}"
+    );
     // The second neighbour slot is empty (the others are out of range).
     assert_eq!(&o[20..25], &[0.0; 5]);
 }
@@ -179,13 +198,20 @@ fn a_pilot_drives_both_teams_within_the_bounds() {
     let sc = sc.with_pilot(pilot.clone()).unwrap();
     let layout = Layout {
         blue: vec![pose(-30.0, -20.0, 0.0), pose(-30.0, 20.0, 0.0)],
-        red: vec![pose(30.0, -20.0, 3.14159), pose(30.0, 20.0, 3.14159)],
+        red: vec![
+            pose(30.0, -20.0, std::f32::consts::PI),
+            pose(30.0, 20.0, std::f32::consts::PI),
+        ],
     };
     let mut env = env(&sc, Control::Expert, Control::Expert, &layout);
     for _ in 0..5 {
         env.step(&[None, None]).unwrap();
     }
-    assert_eq!(*pilot.calls.lock().unwrap(), vec![4; 5], "all four robots, every step");
+    assert_eq!(
+        *pilot.calls.lock().unwrap(),
+        vec![4; 5],
+        "all four robots, every step"
+    );
     // Full speed straight on, clamped to v_max: the heading never changes and the
     // speed approaches v_max from below.
     for r in &env.world().robots {
@@ -203,7 +229,8 @@ fn the_lowlevel_switch_is_checked() {
     }
     assert_eq!(GameConfig::paper().lowlevel, "planner");
     // Configs stored before the switch existed read as the planner.
-    let mut doc: toml::Table = toml::from_str(&toml::to_string(&GameConfig::paper()).unwrap()).unwrap();
+    let mut doc: toml::Table =
+        toml::from_str(&toml::to_string(&GameConfig::paper()).unwrap()).unwrap();
     doc.remove("lowlevel");
     let old: GameConfig = toml::Value::Table(doc).try_into().unwrap();
     assert_eq!(old.lowlevel, "planner");
@@ -212,10 +239,24 @@ fn the_lowlevel_switch_is_checked() {
 #[test]
 fn unit_actions_map_into_the_command_bounds() {
     let robot = GameConfig::paper().robot;
-    for (a0, a1) in [(-1.0, -1.0), (1.0, 1.0), (5.0, -7.0), (f32::NAN, f32::INFINITY), (0.0, 0.0)] {
+    for (a0, a1) in [
+        (-1.0, -1.0),
+        (1.0, 1.0),
+        (5.0, -7.0),
+        (f32::NAN, f32::INFINITY),
+        (0.0, 0.0),
+    ] {
         let c = command_from_unit(a0, a1, &robot);
-        assert!((0.0..=robot.v_max).contains(&c.v_bar), "{a0} -> {}", c.v_bar);
-        assert!(c.omega_bar.abs() <= robot.omega_max, "{a1} -> {}", c.omega_bar);
+        assert!(
+            (0.0..=robot.v_max).contains(&c.v_bar),
+            "{a0} -> {}",
+            c.v_bar
+        );
+        assert!(
+            c.omega_bar.abs() <= robot.omega_max,
+            "{a1} -> {}",
+            c.omega_bar
+        );
     }
     let c = command_from_unit(0.5, -0.25, &robot);
     let u = unit_from_command(c, &robot);
