@@ -1,6 +1,6 @@
-//! `swarm config show`: every key that `--set` takes, from the game config (a profile)
-//! and the learning config (the learning defaults with a method preset's components),
-//! each with its default value, its allowed range or values, and one line of meaning.
+//! `swarm config show`: every key that `--set` takes, from the game config (a profile),
+//! the learning config (the learning defaults with a method preset's components) and
+//! the learned low level's config (`swarm train-lowlevel`), each with its default value, its allowed range or values, and one line of meaning.
 //!
 //! Nothing here is a second copy of what the configs define:
 //! - the keys and defaults are the resolved configs themselves, serialised and walked
@@ -10,7 +10,8 @@
 //!   `allowed` text of the `OutOfRange` error (or serde's list of enum variants) is
 //!   read back;
 //! - the meanings are the trailing `# comments` of the shipped TOML documents
-//!   (`sim/profiles/paper.toml`, `learn/configs/default.toml`), or the comment lines
+//!   (`sim/profiles/paper.toml`, `learn/configs/default.toml`,
+//!   `learn/configs/lowlevel.toml`), or the comment lines
 //!   directly above a key that has none.
 
 use crate::error::CliError;
@@ -18,6 +19,7 @@ use clap::{Args, Subcommand};
 use serde::Serialize;
 use serde_json::Value;
 use swarm_learn::config::{defaults_toml, LearnConfig};
+use swarm_learn::lowlevel::LowLevelConfig;
 use swarm_sim::config::{GameConfig, BUILTIN_PROFILES};
 use swarm_sim::{ConfigError, SimError};
 
@@ -53,6 +55,8 @@ pub fn run(cmd: ConfigCommand) -> Result<(), CliError> {
 pub enum Which {
     Game,
     Learn,
+    /// The learned low level's (`swarm train-lowlevel`, `swarm eval-lowlevel`).
+    Lowlevel,
 }
 
 /// One key of the listing (a `--json` line).
@@ -98,6 +102,8 @@ pub fn rows(profile: &str, method: &str) -> Result<Vec<Row>, ConfigError> {
         layers.set(a)?;
         layers.build::<GameConfig>().map(drop)
     };
+    let lowlevel = LowLevelConfig::load(&[])?;
+    let lowlevel_check = |a: &str| LowLevelConfig::load(&[a.to_string()]).map(drop);
     let game_doc = BUILTIN_PROFILES
         .iter()
         .find(|(n, _)| *n == "paper")
@@ -115,6 +121,12 @@ pub fn rows(profile: &str, method: &str) -> Result<Vec<Row>, ConfigError> {
             plain_json(&learn),
             &learn_check as &Check,
             defaults_toml(),
+        ),
+        (
+            Which::Lowlevel,
+            plain_json(&lowlevel),
+            &lowlevel_check as &Check,
+            swarm_learn::lowlevel::defaults_toml(),
         ),
     ] {
         let documented = meanings(doc);
@@ -431,6 +443,7 @@ fn table(rows: &[Row], profile: &str, method: &str) -> String {
             out.push_str(&match row.config {
                 Which::Game => format!("game config (profile {profile})\n"),
                 Which::Learn => format!("\nlearning config (method {method})\n"),
+                Which::Lowlevel => "\nlearned low level (swarm train-lowlevel)\n".to_string(),
             });
             out.push_str(&header);
         }

@@ -14,6 +14,7 @@ mod import;
 mod jobs;
 mod live;
 mod local;
+mod lowlevel_cmd;
 mod queue;
 mod replay_cmd;
 #[cfg(feature = "rerun")]
@@ -54,6 +55,10 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a checkpoint's greedy policy or a built-in policy (paper Table II protocol).
     Eval(train::EvalArgs),
+    /// Train the learned low level (MADDPG on the planning reward) into a pilot folder for `lowlevel = "learned:DIR"`.
+    TrainLowlevel(lowlevel_cmd::TrainLowLevelArgs),
+    /// Measure a low level (the planner or a learned pilot) on held-out navigation tasks.
+    EvalLowlevel(lowlevel_cmd::EvalLowLevelArgs),
     /// Train and evaluate a grid of methods x scales x seeds with the yardsticks; write Table II and Figs. 2-3.
     Experiment(experiment::ExperimentArgs),
     /// The method presets: rows of the component table (timing, experience, actor, mixer).
@@ -183,6 +188,8 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim::run(args),
         Command::Train(args) => train::run_train(args),
         Command::Eval(args) => train::run_eval(args),
+        Command::TrainLowlevel(args) => lowlevel_cmd::run_train(args),
+        Command::EvalLowlevel(args) => lowlevel_cmd::run_eval(args),
         Command::Experiment(args) => experiment::run_experiment(args),
         Command::Presets(args) => experiment::run_presets(args),
         Command::Bench(cmd) => bench::run(cmd),

@@ -34,13 +34,15 @@ pub struct ScenarioArgs {
 }
 
 impl ScenarioArgs {
+    /// The scenario, with the learned low level loaded when `lowlevel = "learned:DIR"`.
     pub fn build(&self) -> Result<std::sync::Arc<swarm_sim::Scenario>, CliError> {
-        Ok(swarm_sim::scenario_from(
+        let sc = swarm_sim::scenario_from(
             &self.scenario,
             &self.profile,
             self.map.as_deref(),
             &self.set,
-        )?)
+        )?;
+        Ok(swarm_learn::lowlevel::attach(sc)?)
     }
 }
 
@@ -135,6 +137,12 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
     let steps: u64 = summaries.iter().map(|s| u64::from(s.steps)).sum();
     let win_rate = wins as f64 / summaries.len() as f64;
     let sps = steps as f64 / seconds.max(1e-9);
+    // Contacts of live robots per robot-minute of battle, both teams: the low level's.
+    let robot_minutes = summaries.iter().map(|s| s.robot_steps).sum::<u64>() as f64
+        * f64::from(scenario.cfg.world.dt)
+        / 60.0;
+    let collision_rate =
+        summaries.iter().map(|s| s.collisions).sum::<u64>() as f64 / robot_minutes.max(1e-9);
     if args.json {
         for s in &summaries {
             println!(
@@ -146,13 +154,14 @@ pub fn run(args: SimArgs) -> Result<(), CliError> {
         println!(
             "{}",
             json!({"summary": {"episodes": summaries.len(), "wins": wins, "draws": draws, "losses": losses,
-                               "win_rate": win_rate, "env_steps_per_sec": sps}})
+                               "win_rate": win_rate, "env_steps_per_sec": sps,
+                               "collisions_per_robot_minute": collision_rate}})
         );
     } else {
         let mean_ret =
             summaries.iter().map(|s| f64::from(s.ret)).sum::<f64>() / summaries.len() as f64;
         println!(
-            "{} {} vs red expert, {} episodes: {wins} wins, {draws} draws, {losses} losses (win rate {:.1} %), mean return {mean_ret:.1}, {sps:.0} env-steps/s",
+            "{} {} vs red expert, {} episodes: {wins} wins, {draws} draws, {losses} losses (win rate {:.1} %), mean return {mean_ret:.1}, {collision_rate:.2} collisions per robot-minute, {sps:.0} env-steps/s",
             scenario.name,
             match blue {
                 BlueKind::Expert => "blue expert",

@@ -72,9 +72,11 @@ fn sim_json_prints_one_line_per_episode_and_a_summary() {
             "losses",
             "win_rate",
             "env_steps_per_sec",
+            "collisions_per_robot_minute",
         ],
     );
     assert_eq!(s["episodes"], 3);
+    assert!(s["collisions_per_robot_minute"].as_f64().unwrap() >= 0.0);
     let total =
         s["wins"].as_u64().unwrap() + s["draws"].as_u64().unwrap() + s["losses"].as_u64().unwrap();
     assert_eq!(total, 3);
@@ -904,10 +906,19 @@ fn config_show_lists_every_key_with_its_default_range_and_meaning() {
     // Exactly the leaf keys of the two resolved configs, each once.
     let game = serde_json::to_value(swarm_sim::GameConfig::paper()).unwrap();
     let learn = swarm_learn::config::LearnConfig::load("ours", &[]).unwrap();
-    let (mut game_keys, mut learn_keys) = (Vec::new(), Vec::new());
+    let lowlevel = swarm_learn::lowlevel::LowLevelConfig::load(&[]).unwrap();
+    let (mut game_keys, mut learn_keys, mut lowlevel_keys) = (Vec::new(), Vec::new(), Vec::new());
     leaf_keys(&game, "", &mut game_keys);
     leaf_keys(&serde_json::to_value(&learn).unwrap(), "", &mut learn_keys);
-    assert_eq!(rows.len(), game_keys.len() + learn_keys.len());
+    leaf_keys(
+        &serde_json::to_value(&lowlevel).unwrap(),
+        "",
+        &mut lowlevel_keys,
+    );
+    assert_eq!(
+        rows.len(),
+        game_keys.len() + learn_keys.len() + lowlevel_keys.len()
+    );
     let listed = |config: &str| {
         let mut keys: Vec<String> = rows
             .iter()
@@ -919,13 +930,19 @@ fn config_show_lists_every_key_with_its_default_range_and_meaning() {
     };
     game_keys.sort();
     learn_keys.sort();
+    lowlevel_keys.sort();
     assert_eq!(listed("game"), game_keys);
     assert_eq!(listed("learn"), learn_keys);
+    assert_eq!(listed("lowlevel"), lowlevel_keys);
+    assert_eq!(get("maddpg.gamma")["allowed"], "[0, 1]");
+    assert_eq!(get("maddpg.warmup")["allowed"], "planner | random");
     // Every listed key is one that `--set` takes, and its listed default is accepted.
     for r in &rows {
         let assignment = format!("{}={}", r["key"].as_str().unwrap(), r["default"]);
         let ok = if r["config"] == "game" {
             swarm_sim::GameConfig::load("paper", std::slice::from_ref(&assignment)).map(drop)
+        } else if r["config"] == "lowlevel" {
+            swarm_learn::lowlevel::LowLevelConfig::load(std::slice::from_ref(&assignment)).map(drop)
         } else {
             swarm_learn::config::LearnConfig::load("ours", std::slice::from_ref(&assignment))
                 .map(drop)
@@ -993,4 +1010,147 @@ fn config_show_follows_the_method_and_profile_and_prints_a_table() {
         &["config", "show", "--method", "nope"],
         "unknown method `nope`",
     );
+}
+
+#[test]
+fn train_lowlevel_writes_a_pilot_that_sim_eval_and_train_drive_with() {
+    let dir = unique_temp("pilot");
+    let d = dir.to_str().unwrap();
+    let small = [
+        "--set",
+        "task.steps=50",
+        "--set",
+        "maddpg.warmup_steps=40",
+        "--set",
+        "maddpg.batch=16",
+        "--set",
+        "maddpg.hidden=16",
+        "--set",
+        "maddpg.critic_hidden=16",
+        "--set",
+        "eval.episodes=1",
+    ];
+    let mut args = vec![
+        "train-lowlevel",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        d,
+        "--json",
+    ];
+    args.extend_from_slice(&small);
+    let out = swarm(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 3, "two episodes and a summary");
+    assert_keys(
+        &lines[0],
+        &[
+            "episode",
+            "env_steps",
+            "updates",
+            "success_rate",
+            "collisions_per_robot_minute",
+        ],
+    );
+    let report = &lines[2]["summary"]["report"];
+    for who in ["planner", "learned", "untrained"] {
+        assert_keys(
+            &report[who],
+            &[
+                "success_rate",
+                "time_to_goal_s",
+                "collisions_per_robot_minute",
+                "goals",
+            ],
+        );
+    }
+    assert!(dir.join("pilot.json").exists() && dir.join("actor.bpk").exists());
+
+    // The pilot drives battles in `sim`, `eval-lowlevel` and a training run.
+    let set = format!("lowlevel=learned:{d}");
+    let out = swarm(&["sim", "--episodes", "1", "--json", "--set", &set]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lowlevel = format!("learned:{d}");
+    let out = swarm(&[
+        "eval-lowlevel",
+        "--lowlevel",
+        &lowlevel,
+        "--episodes",
+        "1",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let line = &json_lines(&out)[0];
+    assert_eq!(line["lowlevel"], lowlevel.as_str());
+    assert_keys(
+        &line["report"],
+        &["success_rate", "collisions_per_robot_minute"],
+    );
+    let run = unique_temp("pilot-run");
+    let out = tiny_train(&run, "1", &["--set", &set]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(
+        config.contains(&format!("lowlevel = \"learned:{d}\"")),
+        "{config}"
+    );
+
+    // Bad input: a missing or broken pilot folder, a bad switch value, bad flags.
+    assert_input_error(
+        &["sim", "--set", "lowlevel=learned:/no/such/pilot"],
+        "/no/such/pilot",
+    );
+    assert_input_error(&["sim", "--set", "lowlevel=mlp"], "`lowlevel`");
+    assert_input_error(
+        &["eval-lowlevel", "--lowlevel", "learned:/no/such/pilot"],
+        "/no/such/pilot",
+    );
+    assert_input_error(
+        &[
+            "train",
+            "--episodes",
+            "1",
+            "--out",
+            run.join("x").to_str().unwrap(),
+            "--set",
+            "lowlevel=learned:/no/such/pilot",
+        ],
+        "/no/such/pilot",
+    );
+    assert_input_error(
+        &["train-lowlevel", "--episodes", "0", "--out", d],
+        "--episodes",
+    );
+    assert_input_error(
+        &[
+            "train-lowlevel",
+            "--episodes",
+            "1",
+            "--out",
+            d,
+            "--set",
+            "maddpg.gamma=2",
+        ],
+        "maddpg.gamma",
+    );
+    assert_input_error(
+        &[
+            "train-lowlevel",
+            "--episodes",
+            "1",
+            "--out",
+            d,
+            "--set",
+            "maddpg.nosuch=2",
+        ],
+        "maddpg.nosuch",
+    );
+    assert_input_error(&["train-lowlevel", "--episodes", "1"], "--out");
+    std::fs::write(dir.join("pilot.json"), "{").unwrap();
+    assert_input_error(&["sim", "--set", &set], "pilot.json");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&run);
 }

@@ -930,6 +930,15 @@ async fn bad_requests_get_their_4xx_and_code() {
             "POST",
             "/api/v1/runs".into(),
             Some(j),
+            with("overrides", json!(["lowlevel=learned:/no/such/pilot"])),
+            422,
+            "invalid_override",
+            Some("overrides[0]"),
+        ),
+        (
+            "POST",
+            "/api/v1/runs".into(),
+            Some(j),
             with("overrides", json!(vec!["train.lr=1e-3"; 65])),
             422,
             "out_of_range",
@@ -1914,4 +1923,56 @@ async fn a_new_store_gets_the_demo_once() {
     let s = start(&db);
     let (_, runs) = get(&c, &s.url("/api/v1/runs")).await;
     assert_eq!(runs["total"], 1, "{runs}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_run_takes_the_learned_low_level() {
+    const NAME: &str = "lowlevel";
+    let dir = tmp(NAME);
+    // A pilot folder (untrained: what matters here is that the run finds and records it).
+    let cfg = swarm_learn::lowlevel::LowLevelConfig::load(&["maddpg.hidden=8".into()]).unwrap();
+    let learner = swarm_learn::lowlevel::maddpg::Maddpg::new(
+        cfg.clone(),
+        8,
+        &swarm_learn::trainer::device("cpu").unwrap(),
+        0,
+    );
+    let pilot = dir.join("pilot");
+    let meta = swarm_learn::lowlevel::pilot::PilotMeta {
+        version: swarm_learn::lowlevel::pilot::PILOT_VERSION,
+        observation: cfg.observation.clone(),
+        hidden: 8,
+        scenario: "v4".into(),
+        profile: "paper".into(),
+        seed: 0,
+        episodes: 0,
+        config: cfg,
+        report: None,
+    };
+    swarm_learn::lowlevel::pilot::save(&pilot, &learner.actor_valid(), &meta).unwrap();
+    let s = Server::start(
+        &dir.join("data"),
+        &args(&test_db(NAME).await, &["--workers", "0"]),
+    );
+    let c = reqwest::Client::new();
+    let set = format!("lowlevel=learned:{}", pilot.display());
+    let (code, run) = post(
+        &c,
+        &s.url("/api/v1/runs"),
+        json!({"method": "ours", "scenario": "v4", "seed": 0, "episodes": 1, "overrides": [set]}),
+    )
+    .await;
+    assert_eq!(code, 201, "{run}");
+    let config = c
+        .get(s.url(&format!("/api/v1/runs/{}/config", run["id"])))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        config.contains(&format!("lowlevel = \"learned:{}\"", pilot.display())),
+        "{config}"
+    );
 }
