@@ -28,7 +28,7 @@ fn split_sets(sets: &[String]) -> (Vec<String>, Vec<String>) {
 #[derive(Args, Debug)]
 pub struct TrainLowLevelArgs {
     /// Navigation episodes to train (each `task.steps` long, on a fresh layout).
-    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    #[arg(long, default_value_t = 400, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub episodes: u64,
     /// Seed of the layouts, goals, noise and initialisation (episode e uses seed S + e).
     #[arg(long, default_value_t = 0)]

@@ -14,7 +14,7 @@ use crate::perception::{self, obs_features, Perception, STATE_FEATURES};
 use crate::planner;
 use crate::record::{Frame, Recording, RECORDING_VERSION};
 use crate::spawn;
-use crate::state::{Layout, Robot, Scenario, Team, World};
+use crate::state::{Layout, Scenario, Team, World};
 use crate::SimError;
 use nalgebra::Point2;
 use rand::SeedableRng;
@@ -281,13 +281,7 @@ impl Env {
                 sc.n
             )));
         }
-        let vit = sc.cfg.robot.vitality;
-        self.world.robots = layout
-            .blue
-            .iter()
-            .map(|&p| Robot::new(Team::Blue, p, vit))
-            .chain(layout.red.iter().map(|&p| Robot::new(Team::Red, p, vit)))
-            .collect();
+        self.world.robots = layout.robots(sc.cfg.robot.vitality);
         self.rng = rng_for(seed, 2);
         self.seed = seed;
         self.step = 0;

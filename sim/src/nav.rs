@@ -22,7 +22,7 @@ use crate::expert;
 use crate::lowlevel::{self, ObsSpec};
 use crate::macro_action::random_free_point;
 use crate::planner;
-use crate::state::{Robot, Scenario, Team, World};
+use crate::state::{Scenario, Team, World};
 use crate::SimError;
 use nalgebra::{Point2, Vector2};
 use rand::{Rng, SeedableRng};
@@ -192,13 +192,7 @@ impl NavEnv {
     pub fn reset(&mut self, seed: u64) -> Result<(), SimError> {
         let sc = self.world.scenario.clone();
         let layout = crate::env::draw_layout(&sc, seed)?;
-        let vit = sc.cfg.robot.vitality;
-        self.world.robots = layout
-            .blue
-            .iter()
-            .map(|&p| Robot::new(Team::Blue, p, vit))
-            .chain(layout.red.iter().map(|&p| Robot::new(Team::Red, p, vit)))
-            .collect();
+        self.world.robots = layout.robots(sc.cfg.robot.vitality);
         let m = self.world.robots.len();
         self.step = 0;
         self.on_goal = vec![0; m];

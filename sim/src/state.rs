@@ -101,6 +101,17 @@ pub struct Layout {
     pub red: Vec<Pose>,
 }
 
+impl Layout {
+    /// The robots at the start of an episode: blue `0..n`, then red, at full vitality.
+    pub fn robots(&self, vitality: u32) -> Vec<Robot> {
+        self.blue
+            .iter()
+            .map(|&p| Robot::new(Team::Blue, p, vitality))
+            .chain(self.red.iter().map(|&p| Robot::new(Team::Red, p, vitality)))
+            .collect()
+    }
+}
+
 /// The static part of a scenario: profile + map + N, shared by all envs built from it.
 #[derive(Clone, Debug)]
 pub struct Scenario {
