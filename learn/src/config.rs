@@ -345,6 +345,21 @@ fn default_hypernet() -> usize {
     64
 }
 
+/// Where a sampled sequence of T + 1 decision points starts within its episode of L.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SequenceStart {
+    /// Uniformly among the L points (learning.md): point k lies in min(k, T) + 1 of
+    /// the possible sequences, so the first points (first contact) train up to T + 1
+    /// times less often than mid-episode ones.
+    #[default]
+    Uniform,
+    /// A window of T + 1 points uniformly among the L + T that overlap the episode, cut
+    /// to its part inside: every point lies in exactly T + 1 windows, so every point
+    /// trains equally often (the early windows are shorter).
+    Cover,
+}
+
 /// How target networks follow the online networks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -388,6 +403,10 @@ pub struct TrainConfig {
     pub td_lambda: f32,
     pub batch: usize,
     pub seq_len: usize,
+    /// Where a sampled sequence starts within its episode. Absent in checkpoints
+    /// written before it existed: `uniform`.
+    #[serde(default)]
+    pub start: SequenceStart,
     pub lr: f64,
     pub grad_clip: f32,
     pub target_update: TargetUpdate,

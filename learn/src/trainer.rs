@@ -372,9 +372,9 @@ impl Trainer {
         let t = &self.spec.learn.train;
         let mut losses = Vec::new();
         for _ in 0..t.updates_per_episode {
-            let Some(batch) = self
-                .buffer
-                .sample(t.batch, t.seq_len, &mut self.progress.rng)
+            let Some(batch) =
+                self.buffer
+                    .sample_from(t.batch, t.seq_len, t.start, &mut self.progress.rng)
             else {
                 break;
             };

@@ -4,7 +4,8 @@
 //! existed read back as `paper`.
 
 use swarm_learn::config::{
-    budget_names, Budget, LearnConfig, Opponent, TargetUpdate, TrainConfig, BUDGETS, PRESETS,
+    budget_names, Budget, LearnConfig, Opponent, SequenceStart, TargetUpdate, TrainConfig, BUDGETS,
+    PRESETS,
 };
 use swarm_learn::eval::Seeds;
 use swarm_learn::experiment::Grid;
@@ -19,6 +20,7 @@ fn learning_md_schedule() -> TrainConfig {
         td_lambda: 0.0,
         batch: 8,
         seq_len: 10,
+        start: SequenceStart::Uniform,
         lr: 0.0005,
         grad_clip: 10.0,
         target_update: TargetUpdate::Soft,
