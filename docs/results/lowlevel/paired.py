@@ -1,6 +1,8 @@
-"""The learned low level's `ours` runs minus the planner's, same seeds and protocol
-layouts: per (seed, layout) win difference, two-level bootstrap (seeds, then layouts;
-4,000 resamples), 95 % interval; also draws and kills per episode.
+"""Two arms of protocol runs (docs/results/protocol.sh lines), the first minus the
+second, same seeds and protocol layouts: per (seed, layout) win difference, two-level
+bootstrap (seeds, then layouts; 4,000 resamples), 95 % interval; also draws and kills
+per episode. Used for the learned low level against the planner, and for issue 15's
+levers (docs/results/learning.md).
 Usage: python3 docs/results/lowlevel/paired.py docs/results/lowlevel/runs/learned-v4.jsonl docs/results/lowlevel/runs/planner-v4.jsonl"""
 import json, random, sys
 
@@ -18,7 +20,9 @@ def diff(seeds, layouts):
 
 rng = random.Random(7)
 bs = sorted(diff([rng.randrange(len(A)) for _ in A], [rng.randrange(L) for _ in range(L)]) for _ in range(4000))
-for name, runs in (("learned", ra), ("planner", rb)):
+import os
+na, nb = (os.path.basename(p).removesuffix(".jsonl") for p in sys.argv[1:3])
+for name, runs in ((na, ra), (nb, rb)):
     wr = [r["eval"]["win_rate_mean"] for r in runs]
     m = sum(wr) / len(wr)
     sd = (sum((w - m) ** 2 for w in wr) / max(len(wr) - 1, 1)) ** 0.5
@@ -27,4 +31,4 @@ for name, runs in (("learned", ra), ("planner", rb)):
     secs = [r["train_seconds"] for r in runs]
     print(f"{name}: W.R. {' / '.join(f'{100 * w:.0f}' for w in wr)} %, mean {100 * m:.1f} +- {100 * sd:.1f}; "
           f"draws {100 * draws:.0f} %, kills {kills:.2f} per episode; training {min(secs):.0f}-{max(secs):.0f} s")
-print(f"learned minus planner: {100 * diff(range(len(A)), range(L)):+.1f} points, 95 % [{100 * bs[100]:+.1f}, {100 * bs[3899]:+.1f}]")
+print(f"{na} minus {nb}: {100 * diff(range(len(A)), range(L)):+.1f} points, 95 % [{100 * bs[100]:+.1f}, {100 * bs[3899]:+.1f}]")
