@@ -174,11 +174,8 @@ pub fn run_eval(args: EvalLowLevelArgs) -> Result<(), CliError> {
     }
     game.push(format!("lowlevel={}", args.lowlevel));
     let scenario = swarm_sim::scenario_from(&args.scenario, &args.profile, None, &game)?;
+    // The task is the config's; a pilot reads its own observation layout.
     let scenario = attach(scenario)?;
-    if let Some(p) = &scenario.pilot {
-        // The task is the config's; the observation is the pilot's own.
-        cfg.observation = p.spec().clone();
-    }
     let goals = match args.goals {
         GoalsArg::Random => NavGoals::Random,
         GoalsArg::Macro => NavGoals::Macro,
