@@ -16,12 +16,10 @@ pub fn plan(world: &World, i: usize, goal: Point2<f32>) -> Command {
     let pc = &cfg.planner;
     let r = cfg.robot.radius;
     let me = &world.robots[i];
-    let target = match &world.scenario.roadmap {
-        Some(roadmap) => roadmap.next_target(world.walls(), me.p, goal, pc.waypoint_reach),
-        None => goal,
-    };
+    // The same target a learned pilot steers to: the goal, or the route's next waypoint.
+    let (target, is_goal) = crate::lowlevel::steer_target(world, i, goal);
     // Slow down near the subgoal only, not at the waypoints on the way.
-    let slow_dist = if target == goal {
+    let slow_dist = if is_goal {
         (goal - me.p).norm()
     } else {
         f32::INFINITY

@@ -404,6 +404,11 @@ pub fn train(
     let mut env = NavEnv::new(scenario.clone(), cfg.task.clone(), NavGoals::Random);
     let mut pilot = LearnedPilot::from_actor(&untrained, spec.clone(), robot.clone());
     let total_steps = (episodes * cfg.task.steps as u64).max(1);
+    // The exploration noise's std, decayed linearly over the run's env steps.
+    let noise_at = |steps: u64| {
+        let frac = (steps as f32 / total_steps as f32).min(1.0);
+        mc.noise_start + (mc.noise_end - mc.noise_start) * frac
+    };
     let (mut obs, mut next) = (Vec::new(), Vec::new());
     let mut env_steps = 0u64;
     let mut window = Window {
@@ -420,8 +425,7 @@ pub fn train(
         env.observe(&spec, &mut obs);
         let mut last = UpdateStats::default();
         loop {
-            let frac = env_steps as f32 / total_steps as f32;
-            let noise = mc.noise_start + (mc.noise_end - mc.noise_start) * frac.min(1.0);
+            let noise = noise_at(env_steps);
             let base: Vec<[f32; 2]> = match (env_steps < mc.warmup_steps, mc.warmup) {
                 (true, Warmup::Random) => (0..m)
                     .map(|_| [rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0)])
@@ -485,7 +489,6 @@ pub fn train(
             }
         }
         let stats = NavReport::from_stats(&env.take_stats(), dt);
-        let frac = env_steps as f32 / total_steps as f32;
         let progress = TrainProgress {
             episode: e + 1,
             episodes,
@@ -495,7 +498,7 @@ pub fn train(
             },
             env_steps,
             updates: learner.updates,
-            noise: mc.noise_start + (mc.noise_end - mc.noise_start) * frac.min(1.0),
+            noise: noise_at(env_steps),
             success_rate: stats.success_rate,
             collisions_per_robot_minute: stats.collisions_per_robot_minute,
             mean_reward: stats.mean_reward,
