@@ -354,9 +354,10 @@ pub enum SequenceStart {
     /// times less often than mid-episode ones.
     #[default]
     Uniform,
-    /// A window of T + 1 points uniformly among the L + T that overlap the episode, cut
-    /// to its part inside: every point lies in exactly T + 1 windows, so every point
-    /// trains equally often (the early windows are shorter).
+    /// A window of T trained points (and the target's next one) uniformly among the
+    /// L + T - 1 whose trained points overlap the episode, cut to its part inside:
+    /// every point is trained by exactly T windows, so every point trains equally
+    /// often (the early windows are shorter).
     Cover,
 }
 
@@ -407,6 +408,11 @@ pub struct TrainConfig {
     /// written before it existed: `uniform`.
     #[serde(default)]
     pub start: SequenceStart,
+    /// Decision points unrolled before each sampled sequence to refresh its recurrent
+    /// state with the current networks (0: the state stored at acting time, as in
+    /// learning.md). Absent in checkpoints written before it existed: 0.
+    #[serde(default)]
+    pub burn_in: usize,
     pub lr: f64,
     pub grad_clip: f32,
     pub target_update: TargetUpdate,
@@ -508,6 +514,7 @@ impl Validate for LearnConfig {
         check_range("train.td_lambda", t.td_lambda, 0.0, 1.0, false)?;
         check_range("train.batch", t.batch, 1, 4096, false)?;
         check_range("train.seq_len", t.seq_len, 1, 1000, false)?;
+        check_range("train.burn_in", t.burn_in, 0, 1000, false)?;
         check_range("train.lr", t.lr, 0.0, 1.0, true)?;
         check_range("train.grad_clip", t.grad_clip, 0.0, 1e6, true)?;
         check_range("train.target_tau", t.target_tau, 0.0, 1.0, true)?;

@@ -4,14 +4,17 @@
 //! networks and which loss terms exist.
 //!
 //! The train step, in order:
-//! 1. Unroll the actor over the T + 1 points of each sequence, all B x N agent-samples
-//!    of a point in one batched pass. An agent's hidden input advances only where it
+//! 1. Unroll the actor over the points of each sequence (K burn-in points, T trained,
+//!    one more for the targets), all B x N agent-samples of a point in one batched pass. An agent's hidden input advances only where it
 //!    `advanced` (its own decisions under ESS, every step under `per_step`), so agents
 //!    that did not decide recompute exactly the Q of their last decision (they enter the
 //!    mixer with their held action). The central network reads the global state instead.
+//!    Burn-in points only carry the recurrent state: no gradient flows into them.
 //! 2. Unroll the mixer over the points (recurrent hyper tokens, zero at the start of a
 //!    sampled sequence) to get Q_tot of the taken joint action: the Transformer mixer,
 //!    QMIX's hypernetworks, the sum of the agents' Q (central), or none.
+//!    Only the trained points (after the burn-in, and with their next point in the
+//!    sequence or terminal) enter the losses.
 //! 3. Double-Q targets: y = R + gamma^tau (1 - done) Q_tot'(next point), the next
 //!    actions chosen by the online actor among the avail actions (held actions for
 //!    agents that do not decide there), valued by the target networks.
@@ -191,6 +194,9 @@ pub fn agent_targets(
                 rows[k] = resolved;
             }
             for (k, row) in rows.into_iter().enumerate() {
+                if !batch.trains(s, k) {
+                    continue; // a burn-in point (its target still feeds earlier ones)
+                }
                 if let Some((c, w)) = row {
                     let ti = (s * t + k) * n + i;
                     out.c[ti] = c;
@@ -290,6 +296,29 @@ impl Learner {
         let actions = ints(&batch.actions, [b, steps, n], dev);
         let avail = bools(&batch.avail, [b, steps, n, na], dev);
         let h0 = floats(&batch.h_in, [b * n, d], dev);
+        // [steps] of [b] masks: point k is a burn-in point, or the first trained one
+        // (whose input state comes from the burn-in): its recurrent input is detached.
+        let burn_rows: Vec<Option<Tensor<1, Bool>>> = (0..steps)
+            .map(|k| {
+                let rows: Vec<bool> = batch.burn.iter().map(|&burn| k <= burn).collect();
+                (batch.burn_in > 0 && k > 0 && rows.contains(&true)).then(|| bools(&rows, [b], dev))
+            })
+            .collect();
+        let detach_rows = |x: Tensor<2>, k: usize, per_row: usize| -> Tensor<2> {
+            match &burn_rows[k] {
+                Some(rows) => {
+                    let [r, w] = x.dims();
+                    let mask = rows
+                        .clone()
+                        .reshape([b, 1])
+                        .expand([b, per_row])
+                        .reshape([r, 1])
+                        .expand([r, w]);
+                    x.clone().mask_where(mask, x.detach())
+                }
+                None => x,
+            }
+        };
 
         // 1. Actor unrolls (online and target) over all points: Q [b, steps, n, A] and,
         //    for per-agent actors, hidden states [b, steps, n, d].
@@ -309,7 +338,7 @@ impl Learner {
                         .narrow(1, k, 1)
                         .reshape([b * n, 1])
                         .expand([b * n, d]);
-                    h_in = h_in.mask_where(adv, h_cur);
+                    h_in = detach_rows(h_in.mask_where(adv, h_cur), k, n);
                 }
                 let o = obs.clone().narrow(1, k, 1).reshape([b * n, rows, nf]);
                 let (h_new, q) = actor.step(h_in.clone(), o).expect("a per-agent actor");
@@ -363,6 +392,13 @@ impl Learner {
                             Tensor::<3>::zeros([b, HYPER_TOKENS, self.cfg.network.d], dev);
                         let mut totals = Vec::with_capacity(steps);
                         for k in 0..steps {
+                            let hyper_rows = hyper.dims()[1];
+                            let flat = hyper.reshape([b * hyper_rows, self.cfg.network.d]);
+                            hyper = detach_rows(flat, k, hyper_rows).reshape([
+                                b,
+                                hyper_rows,
+                                self.cfg.network.d,
+                            ]);
                             let (q_tot, next) = m.forward(
                                 q.clone().narrow(1, k, 1).reshape([b, n]),
                                 h.clone().narrow(1, k, 1).reshape([b, n, d]),
@@ -379,7 +415,18 @@ impl Learner {
             };
         let tr = &self.cfg.train;
         let lambda = tr.td_lambda;
-        let valid = bools(&batch.valid, [b, steps], dev).narrow(1, 0, t).float();
+        // The trained points: in the sequence's trained range, with their next point in
+        // the sequence (a window cut short ends on a point that only serves as the
+        // target's next point) or terminal.
+        let trained: Vec<f32> = (0..b)
+            .flat_map(|s| (0..t).map(move |k| (s, k)))
+            .map(|(s, k)| {
+                let at = s * steps + k;
+                let next = batch.terminal[at] || batch.valid[at + 1];
+                f32::from(u8::from(batch.valid[at] && next && batch.trains(s, k)))
+            })
+            .collect();
+        let valid = floats(&trained, [b, t], dev);
         let td_loss = match (
             mix(&self.nets.mixer, q_taken.clone(), h_all),
             mix(&self.target.mixer, tq_next.clone(), th_all),
@@ -640,6 +687,8 @@ mod tests {
         Batch {
             b,
             t,
+            burn_in: 0,
+            burn: vec![0; b],
             n,
             actions_n: 4,
             obs_len: 0,

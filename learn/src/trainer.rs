@@ -372,10 +372,13 @@ impl Trainer {
         let t = &self.spec.learn.train;
         let mut losses = Vec::new();
         for _ in 0..t.updates_per_episode {
-            let Some(batch) =
-                self.buffer
-                    .sample_from(t.batch, t.seq_len, t.start, &mut self.progress.rng)
-            else {
+            let Some(batch) = self.buffer.sample_from(
+                t.batch,
+                t.seq_len,
+                t.start,
+                t.burn_in,
+                &mut self.progress.rng,
+            ) else {
                 break;
             };
             losses.push(self.learner.train_step(&batch).loss);

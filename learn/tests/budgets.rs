@@ -21,6 +21,7 @@ fn learning_md_schedule() -> TrainConfig {
         batch: 8,
         seq_len: 10,
         start: SequenceStart::Uniform,
+        burn_in: 0,
         lr: 0.0005,
         grad_clip: 10.0,
         target_update: TargetUpdate::Soft,
