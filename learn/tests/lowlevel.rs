@@ -227,7 +227,12 @@ fn learned_lowlevel_drives_battles() {
 #[test]
 fn a_short_training_run_reaches_more_goals_than_its_start() {
     // V4's 8 robots, 24 episodes on goals 3-12 m: a few thousand updates (a minute of
-    // CPU). Measured: 35.6 % of the held-out goals against 4.1 % untrained.
+    // CPU). The float sums of the matrix kernels differ between CPUs (AVX2 or
+    // AVX-512), and so does a run this short: measured 35.6 % of the held-out goals
+    // on one machine, 11.8 % on another (AMD EPYC with AVX2), against 4.1 % untrained
+    // on both; the mean planning reward -0.55 against -2.11 and contacts per
+    // robot-minute 6.5 against 194 on the second. So the margins are those any
+    // machine clears: the reward it is trained on most of all.
     let cfg = LowLevelConfig::load(&[
         "eval.episodes=6".into(),
         "maddpg.warmup_steps=1000".into(),
@@ -238,10 +243,11 @@ fn a_short_training_run_reaches_more_goals_than_its_start() {
     let sc: Arc<_> = scenario_from("v4", "paper", None, &[]).unwrap();
     let trained = train(&sc, &cfg, 24, 1, &Device::flex(), |_| true).unwrap();
     let report = compare(&sc, &cfg, &trained).unwrap();
+    let (l, u) = (&report.learned, &report.untrained);
     assert!(
-        report.learned.success_rate > report.untrained.success_rate + 0.1,
-        "learned {:?} vs untrained {:?}",
-        report.learned,
-        report.untrained
+        l.success_rate > u.success_rate + 0.05
+            && l.mean_reward > u.mean_reward + 0.5
+            && l.collisions_per_robot_minute < 0.5 * u.collisions_per_robot_minute,
+        "learned {l:?} vs untrained {u:?}"
     );
 }
