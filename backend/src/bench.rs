@@ -75,7 +75,7 @@ fn bench_train(args: BenchTrainArgs) -> Result<(), CliError> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(1);
     let batch = trainer
         .buffer
-        .sample(t.batch, t.seq_len, &mut rng)
+        .sample_from(t.batch, t.seq_len, t.start, t.burn_in, &mut rng)
         .expect("the buffer has episodes");
     trainer.learner.train_step(&batch);
     let started = Instant::now();

@@ -22,7 +22,14 @@ ARMS = {  # file stem -> (label, colour)
     "plain-paper": ("ours, plain four", "#64748b"),
     "targeted-paper": ("ours, targeted", "#2563eb"),
     "targeted-long": ("ours, targeted", "#2563eb"),
+    "targeted-long1000": ("ours, targeted", "#1e3a8a"),
 }
+
+
+def budget_label(arm):
+    """`paper` / `long` budget, or `long` run to 1,000 episodes."""
+    budget = arm.split("-")[1]
+    return "long budget, 1,000 episodes" if budget == "long1000" else f"{budget} budget"
 
 
 def protocol_points():
@@ -33,7 +40,8 @@ def protocol_points():
             plain.append(json.load(open(os.path.join(d, "eval.json")))["win_rate_mean"])
         if plain:
             rows.append((scale, "plain-paper", 90, plain))
-        for arm, budget, episodes in [("targeted", "paper", 90), ("targeted", "long", 300)]:
+        for arm, budget, episodes in [("targeted", "paper", 90), ("targeted", "long", 300),
+                                      ("targeted", "long1000", 1000)]:
             path = os.path.join(RUNS, f"{arm}-{budget}-{scale}.jsonl")
             if os.path.exists(path):
                 w = [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
@@ -89,7 +97,7 @@ def main():
             w.writerow([scale, arm, e, len(v), f"{statistics.mean(v):.4f}"])
     for scale in ["v4", "v8", "v12"]:
         fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
-        for arm in ["plain-paper", "targeted-paper", "targeted-long"]:
+        for arm in ["plain-paper", "targeted-paper", "targeted-long", "targeted-long1000"]:
             label, colour = ARMS[arm]
             v = [(e, statistics.mean(x)) for s, a, e, x in val if s == scale and a == arm and len(x) > 0]
             if v:
@@ -102,13 +110,13 @@ def main():
             m = statistics.mean(v)
             sd = statistics.stdev(v) if len(v) > 1 else 0.0
             ax.errorbar([e], [m], yerr=[sd], fmt="o" if "targeted" in arm else "s", color=colour, capsize=4,
-                        label=f"{label}, {arm.split('-')[1]} budget: {100*m:.1f} % ({len(v)} seeds)")
+                        label=f"{label}, {budget_label(arm)}: {100*m:.1f} % ({len(v)} seeds)")
         styles = {"chase": ("#dc2626", "--"), "rule": ("#16a34a", "--"), "random": ("#a3a3a3", ":")}
         for p, x in yardsticks(scale).items():
             c, ls = styles[p]
             ax.axhline(x, color=c, ls=ls, lw=1.2, label=f"{'always chase' if p == 'chase' else p}: {100*x:.0f} %")
         ax.axhline(BOUND[scale], color="#7c3aed", ls="-.", lw=1, label=f"winnable bound: {100*BOUND[scale]:.0f} %")
-        ax.set_xlim(0, 320)
+        ax.set_xlim(0, 1050 if any(s == scale and e > 300 for s, _, e, _ in pts) else 320)
         ax.set_ylim(0, 1)
         ax.set_xlabel("training episodes")
         ax.set_ylabel("win rate")
