@@ -6,9 +6,10 @@
 //! The train step, in order:
 //! 1. Unroll the actor over the points of each sequence (K burn-in points, T trained,
 //!    one more for the targets), all B x N agent-samples of a point in one batched
-//!    pass. An agent's hidden input advances only where it `advanced` (its own decisions under ESS, every step under `per_step`), so agents
-//!    that did not decide recompute exactly the Q of their last decision (they enter the
-//!    mixer with their held action). The central network reads the global state instead.
+//!    pass. An agent's hidden input advances only where it `advanced` (its own
+//!    decisions under ESS, every step under `per_step`), so agents that did not decide
+//!    recompute exactly the Q of their last decision (they enter the mixer with their
+//!    held action). The central network reads the global state instead.
 //!    Burn-in points only carry the recurrent state: no gradient flows into them.
 //! 2. Unroll the mixer over the points (recurrent hyper tokens, zero at the start of a
 //!    sampled sequence) to get Q_tot of the taken joint action: the Transformer mixer,
