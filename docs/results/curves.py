@@ -97,7 +97,7 @@ def main():
             w.writerow([scale, arm, e, len(v), f"{statistics.mean(v):.4f}"])
     for scale in ["v4", "v8", "v12"]:
         fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
-        for arm in ["plain-paper", "targeted-paper", "targeted-long", "targeted-long1000"]:
+        for arm in ARMS:
             label, colour = ARMS[arm]
             v = [(e, statistics.mean(x)) for s, a, e, x in val if s == scale and a == arm and len(x) > 0]
             if v:
