@@ -26,6 +26,9 @@ pub const CHECKPOINT_VERSION: u32 = 2;
 struct LearnerState {
     version: u32,
     updates: u64,
+    /// Absent in checkpoints written before non-finite updates were skipped: 0.
+    #[serde(default)]
+    skipped_updates: u64,
 }
 
 fn write_json(path: &Path, value: &impl Serialize) -> Result<(), LearnError> {
@@ -65,6 +68,7 @@ fn save_parts(trainer: &Trainer, dir: &Path, resumable: bool) -> Result<(), Lear
         &LearnerState {
             version: CHECKPOINT_VERSION,
             updates: l.updates,
+            skipped_updates: l.skipped_updates,
         },
     )?;
     save_module(&l.nets, &tmp.join("nets.bpk"))?;
@@ -161,6 +165,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<Trainer, LearnError> {
         .load(&optim)
         .map_err(|e| LearnError::checkpoint(&optim, e))?;
     learner.updates = state.updates;
+    learner.skipped_updates = state.skipped_updates;
     let buffer_path = dir.join("buffer.bin");
     let bytes = std::fs::read(&buffer_path).map_err(|e| LearnError::checkpoint(&buffer_path, e))?;
     let mut buffer = crate::buffer::ReplayBuffer::new(spec.learn.train.buffer_episodes);

@@ -71,6 +71,8 @@ pub struct Learner {
     pub device: Device,
     /// Gradient updates so far.
     pub updates: u64,
+    /// Batches dropped because their gradient was not finite (not in `updates`).
+    pub skipped_updates: u64,
 }
 
 fn floats<const D: usize>(data: &[f32], shape: [usize; D], device: &Device) -> Tensor<D> {
@@ -89,8 +91,9 @@ fn ints<const D: usize>(data: &[i64], shape: [usize; D], device: &Device) -> Ten
 /// threads would interleave their draws. Seeding and initialisation hold this lock.
 static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// Holds [`INIT`] while a network is seeded and initialised.
-pub(crate) fn init_lock() -> std::sync::MutexGuard<'static, ()> {
+/// Holds [`INIT`] while a network is seeded and initialised (and, in tests, while
+/// seeded random tensors are drawn).
+pub fn init_lock() -> std::sync::MutexGuard<'static, ()> {
     INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
@@ -234,6 +237,7 @@ impl Learner {
             optim,
             device,
             updates: 0,
+            skipped_updates: 0,
         }
     }
 
@@ -247,6 +251,12 @@ impl Learner {
         let (loss, stats) = self.loss(batch);
         let mut grads = GradientsParams::from_grads(loss.backward(), &self.nets);
         let grad_norm = clip_global_norm(&self.nets, &mut grads, self.cfg.train.grad_clip);
+        if !grad_norm.is_finite() {
+            // One NaN or inf gradient would poison every weight through Adam's moments;
+            // the batch is dropped instead and counted.
+            self.skipped_updates += 1;
+            return TrainStats { grad_norm, ..stats };
+        }
         self.nets = self.optim.step(self.cfg.train.lr, self.nets.clone(), grads);
         self.updates += 1;
         self.update_target();

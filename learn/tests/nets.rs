@@ -4,7 +4,7 @@
 use burn::prelude::*;
 use burn::tensor::Distribution;
 use swarm_learn::config::LearnConfig;
-use swarm_learn::learner::Nets;
+use swarm_learn::learner::{init_lock, Nets};
 use swarm_learn::nets::actor::TransformerActor;
 
 mod common;
@@ -26,6 +26,7 @@ fn q_tot_is_monotone_in_every_agent_q() {
 #[test]
 fn unseen_rows_do_not_change_the_actor_output() {
     let device = Device::flex();
+    let _guard = init_lock();
     device.seed(5);
     let c = cfg();
     let actor = TransformerActor::new(&c.network, 8, 4, false, &device);
@@ -96,6 +97,8 @@ fn the_parameter_count_is_the_same_at_v4_and_v12() {
             actions: 4 + if targeted { 2 * n } else { 0 },
             targeted,
         };
+        // Initialising draws from the backend's global generator.
+        let _guard = init_lock();
         Nets::new(&c, &dims, &device).num_params()
     };
     // The shapes depend only on n_f, the state features and d, never on N; targeted
@@ -120,6 +123,7 @@ fn the_encoder_matches_burns_transformer_encoder() {
     use swarm_learn::nets::encoder::{Block, Encoder};
 
     let device = Device::flex();
+    let _guard = init_lock();
     device.seed(11);
     let c = cfg().network;
     let reference = TransformerEncoderConfig::new(c.d, c.ff, c.heads, c.blocks)
@@ -181,6 +185,7 @@ fn the_encoder_matches_burns_transformer_encoder() {
 fn softmax_and_its_gradient_match_the_decomposed_softmax() {
     use burn::tensor::activation::softmax;
     let device = Device::flex().autodiff();
+    let _guard = init_lock();
     device.seed(13);
     let shape = [3, 4, 5, 25];
     let n: usize = shape.iter().product();
@@ -235,6 +240,7 @@ fn softmax_and_its_gradient_match_the_decomposed_softmax() {
 #[test]
 fn targeted_q_is_read_from_each_rows_own_token() {
     let device = Device::flex();
+    let _guard = init_lock();
     device.seed(9);
     let c = cfg();
     let targeted = TransformerActor::new(&c.network, 8, 4, true, &device);

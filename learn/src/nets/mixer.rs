@@ -6,11 +6,11 @@
 //! w_W2|, b2 = ReLU(linear(output at w_b2)); Q_tot = ELU(Q W1 + b1) W2 + b2, monotone
 //! in every Q_i because W1 and W2 are non-negative and ELU is increasing.
 
-use super::{tokenwise, Encoder};
+use super::{elu, tokenwise, Encoder};
 use crate::config::NetworkConfig;
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::activation::{elu, relu};
+use burn::tensor::activation::relu;
 
 /// Number of recurrent hyper tokens.
 pub const HYPER_TOKENS: usize = 3;

@@ -152,3 +152,18 @@ impl MixerNet {
         }
     }
 }
+
+/// ELU, x for x > 0 and alpha (e^x - 1) otherwise, written so that its gradient stays
+/// finite. burn's `elu` takes e^x of every element and masks the positive ones away:
+/// above x = 88.7 e^x overflows to inf in f32, and the backward pass multiplies the
+/// masked branch's zero gradient by it, 0 * inf = NaN, which one optimiser step spreads
+/// to every weight. Here the exponential only sees min(x, 0).
+pub fn elu<const D: usize>(x: Tensor<D>, alpha: f64) -> Tensor<D> {
+    let negative = x
+        .clone()
+        .clamp_max(0.0)
+        .exp()
+        .sub_scalar(1.0)
+        .mul_scalar(alpha);
+    x.clamp_min(0.0) + negative
+}

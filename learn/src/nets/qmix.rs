@@ -3,9 +3,10 @@
 //! Q_tot = ELU(Q W1 + b1) W2 + b2, with W1 = |hyper_w1(s)| and W2 = |hyper_w2(s)| so that
 //! Q_tot is monotone in every Q_i. Not recurrent.
 
+use super::elu;
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::activation::{elu, relu};
+use burn::tensor::activation::relu;
 
 #[derive(Module, Debug)]
 pub struct QmixMixer {

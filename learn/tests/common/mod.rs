@@ -44,15 +44,19 @@ pub fn temp(name: &str) -> std::path::PathBuf {
     d
 }
 
-/// dQ_tot/dQ_i >= 0 (by autodiff on `device`) for random agent Qs of growing scale,
+/// dQ_tot/dQ_i >= 0 and finite (by autodiff on `device`) for random agent Qs of scale
+/// 1, 10, 100, ... (from 100 on the mixer's ELU sees inputs past e^x's f32 range),
 /// hidden and hyper tokens and states, over `trials` draws; and some > 0.
 pub fn assert_mixer_monotone(device: &Device, trials: usize) {
+    // The backend's random draws are global: other tests' threads must not take any
+    // between the seed and the last draw here.
+    let _guard = swarm_learn::learner::init_lock();
     device.seed(3);
     let c = LearnConfig::load("ours", &[]).unwrap();
     let mixer = TransformerMixer::new(&c.network, 5, device);
     let (b, n, d, rows) = (16, 6, c.network.d, 12);
     for trial in 0..trials {
-        let scale = 1.0 + trial as f64 * 3.0;
+        let scale = 10f64.powi(trial as i32);
         let q = Tensor::<2>::random([b, n], Distribution::Uniform(-scale, scale), device)
             .require_grad();
         let h = Tensor::<3>::random([b, n, d], Distribution::Normal(0.0, 1.0), device);
@@ -67,6 +71,10 @@ pub fn assert_mixer_monotone(device: &Device, trials: usize) {
             .try_to_vec::<f32>()
             .unwrap();
         assert_eq!(g.len(), b * n);
+        assert!(
+            g.iter().all(|v| v.is_finite()),
+            "dQ_tot/dQ_i not finite in trial {trial} (|Q| up to {scale})"
+        );
         assert!(
             g.iter().all(|v| *v >= 0.0),
             "dQ_tot/dQ_i < 0 in trial {trial}: {:?}",
