@@ -28,8 +28,10 @@ impl From<LearnError> for CliError {
 
 /// The `--set` keys that `--resume` may change: they steer how the run goes on (its
 /// length, step size, clipping, update count and size, checkpoint interval, target
-/// speed, loss weights), not what the checkpoint's networks, optimiser state and
-/// replay buffer were built with. Every other key is refused on resume by name.
+/// speed, loss weights, overlapped acting), not what the checkpoint's networks,
+/// optimiser state and replay buffer were built with. Every other key is refused on
+/// resume by name. (An overlapped run that is extended or switched on resume shifts its
+/// update count by one episode's updates: a finished one has caught up its last.)
 pub const RESUME_KEYS: &[&str] = &[
     "train.episodes",
     "train.lr",
@@ -40,6 +42,7 @@ pub const RESUME_KEYS: &[&str] = &[
     "train.target_tau",
     "train.agent_loss_weight",
     "train.eval_every",
+    "train.overlap_acting",
 ];
 
 fn set_help() -> String {

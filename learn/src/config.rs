@@ -413,6 +413,11 @@ pub struct TrainConfig {
     /// learning.md). Absent in checkpoints written before it existed: 0.
     #[serde(default)]
     pub burn_in: usize,
+    /// Play each episode on a second thread while the learner runs the updates of the
+    /// episodes before it (the new episode is sampled from one episode later). Absent
+    /// in checkpoints written before it existed: false.
+    #[serde(default)]
+    pub overlap_acting: bool,
     pub lr: f64,
     pub grad_clip: f32,
     pub target_update: TargetUpdate,

@@ -16,7 +16,7 @@
 
 use crate::buffer::ReplayBuffer;
 use crate::checkpoint;
-use crate::config::{Budget, Experience, LearnConfig};
+use crate::config::{Budget, Experience, LearnConfig, TrainConfig};
 use crate::episode::{play, Acting, EpisodeResult};
 use crate::error::LearnError;
 use crate::eval::{evaluate, EvalReport, LayoutKind, Seeds};
@@ -353,35 +353,36 @@ impl Trainer {
             explain: record,
             ..self.spec.acting(eps, true)
         };
-        let (result, episodes) = play(
-            &mut self.env,
-            &policy,
-            self.progress.layout.as_ref(),
-            seed,
-            acting,
-            &mut self.progress.rng,
-        )?;
-        let recording = if record {
-            self.env.take_recording()
-        } else {
-            None
-        };
-        for ep in episodes.into_iter().flatten() {
-            self.buffer.push(ep);
-        }
         let t = &self.spec.learn.train;
-        let mut losses = Vec::new();
-        for _ in 0..t.updates_per_episode {
-            let Some(batch) = self.buffer.sample_from(
-                t.batch,
-                t.seq_len,
-                t.start,
-                t.burn_in,
-                &mut self.progress.rng,
-            ) else {
-                break;
-            };
-            losses.push(self.learner.train_step(&batch).loss);
+        let (env, buffer, learner) = (&mut self.env, &mut self.buffer, &mut self.learner);
+        let (layout, rng) = (self.progress.layout.as_ref(), &mut self.progress.rng);
+        let (played, mut losses) = if t.overlap_acting {
+            // The episode is played on a second thread with its own generator while
+            // the learner trains on the episodes before it; it joins the buffer after.
+            // Each side's inputs are fixed before they start, so the run does not
+            // depend on which thread finishes first.
+            let mut acting_rng = ChaCha8Rng::seed_from_u64(episode_seed(self.spec.seed, 1, e));
+            std::thread::scope(|scope| {
+                let player =
+                    scope.spawn(|| play(env, &policy, layout, seed, acting, &mut acting_rng));
+                let losses = updates(learner, buffer, t, rng);
+                let played = player
+                    .join()
+                    .unwrap_or_else(|p| std::panic::resume_unwind(p));
+                (played, losses)
+            })
+        } else {
+            (play(env, &policy, layout, seed, acting, rng), Vec::new())
+        };
+        let (result, episodes) = played?;
+        let recording = if record { env.take_recording() } else { None };
+        for ep in episodes.into_iter().flatten() {
+            buffer.push(ep);
+        }
+        // Sequentially, the episode's updates follow it; overlapped, the last episode's
+        // are caught up here, so both run `episodes x updates_per_episode` updates.
+        if !t.overlap_acting || e + 1 >= t.episodes {
+            losses.extend(updates(learner, buffer, t, rng));
         }
         self.progress.episode += 1;
         self.progress.env_steps += u64::from(result.steps);
@@ -425,6 +426,24 @@ impl Trainer {
             None,
         )
     }
+}
+
+/// One episode's `updates_per_episode` train steps on batches sampled from `buffer`
+/// (fewer while it is empty); their losses.
+fn updates(
+    learner: &mut Learner,
+    buffer: &ReplayBuffer,
+    t: &TrainConfig,
+    rng: &mut ChaCha8Rng,
+) -> Vec<f32> {
+    let mut losses = Vec::new();
+    for _ in 0..t.updates_per_episode {
+        let Some(batch) = buffer.sample_from(t.batch, t.seq_len, t.start, t.burn_in, rng) else {
+            break;
+        };
+        losses.push(learner.train_step(&batch).loss);
+    }
+    losses
 }
 
 fn metrics(

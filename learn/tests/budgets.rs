@@ -22,6 +22,7 @@ fn learning_md_schedule() -> TrainConfig {
         seq_len: 10,
         start: SequenceStart::Uniform,
         burn_in: 0,
+        overlap_acting: false,
         lr: 0.0005,
         grad_clip: 10.0,
         target_update: TargetUpdate::Soft,
