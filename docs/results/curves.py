@@ -110,7 +110,7 @@ def main():
             m = statistics.mean(v)
             sd = statistics.stdev(v) if len(v) > 1 else 0.0
             ax.errorbar([e], [m], yerr=[sd], fmt="o" if "targeted" in arm else "s", color=colour, capsize=4,
-                        label=f"{label}, {budget_label(arm)}: {100*m:.1f} % ({len(v)} seeds)")
+                        label=f"{label}, {budget_label(arm)}: {100*m:.1f} % ({len(v)} seed{'s' if len(v) > 1 else ''})")
         styles = {"chase": ("#dc2626", "--"), "rule": ("#16a34a", "--"), "random": ("#a3a3a3", ":")}
         for p, x in yardsticks(scale).items():
             c, ls = styles[p]
