@@ -23,13 +23,20 @@ ARMS = {  # file stem -> (label, colour)
     "targeted-paper": ("ours, targeted", "#2563eb"),
     "targeted-long": ("ours, targeted", "#2563eb"),
     "targeted-long1000": ("ours, targeted", "#1e3a8a"),
+    "targeted-long600u4": ("ours, targeted", "#0891b2"),
+    "targeted-long2000u4": ("ours, targeted", "#0e7490"),
 }
+# Arms run past `long`'s 300 episodes: file stem -> (episodes, updates per episode).
+LONGER = {"long1000": (1000, 8), "long600u4": (600, 4), "long2000u4": (2000, 4)}
 
 
 def budget_label(arm):
-    """`paper` / `long` budget, or `long` run to 1,000 episodes."""
+    """`paper` / `long` budget, or the `long` schedule run to more episodes."""
     budget = arm.split("-")[1]
-    return "long budget, 1,000 episodes" if budget == "long1000" else f"{budget} budget"
+    if budget in LONGER:
+        episodes, updates = LONGER[budget]
+        return f"long schedule, {episodes:,} episodes x {updates} updates"
+    return f"{budget} budget"
 
 
 def protocol_points():
@@ -40,8 +47,8 @@ def protocol_points():
             plain.append(json.load(open(os.path.join(d, "eval.json")))["win_rate_mean"])
         if plain:
             rows.append((scale, "plain-paper", 90, plain))
-        for arm, budget, episodes in [("targeted", "paper", 90), ("targeted", "long", 300),
-                                      ("targeted", "long1000", 1000)]:
+        for arm, budget, episodes in [("targeted", "paper", 90), ("targeted", "long", 300)] + [
+                ("targeted", b, e) for b, (e, _) in LONGER.items()]:
             path = os.path.join(RUNS, f"{arm}-{budget}-{scale}.jsonl")
             if os.path.exists(path):
                 w = [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
@@ -116,7 +123,8 @@ def main():
             c, ls = styles[p]
             ax.axhline(x, color=c, ls=ls, lw=1.2, label=f"{'always chase' if p == 'chase' else p}: {100*x:.0f} %")
         ax.axhline(BOUND[scale], color="#7c3aed", ls="-.", lw=1, label=f"winnable bound: {100*BOUND[scale]:.0f} %")
-        ax.set_xlim(0, 1050 if any(s == scale and e > 300 for s, _, e, _ in pts) else 320)
+        last = max([e for s, _, e, _ in pts if s == scale] + [300])
+        ax.set_xlim(0, 320 if last <= 300 else 1.05 * last)
         ax.set_ylim(0, 1)
         ax.set_xlabel("training episodes")
         ax.set_ylabel("win rate")
