@@ -26,17 +26,19 @@ ARMS = {  # file stem -> (label, colour)
     "targeted-long600u4": ("ours, targeted", "#0891b2"),
     "targeted-long2000u4": ("ours, targeted", "#0e7490"),
 }
-# Arms run past `long`'s 300 episodes: file stem -> (episodes, updates per episode).
-LONGER = {"long1000": (1000, 8), "long600u4": (600, 4), "long2000u4": (2000, 4)}
+# Targeted schedules, in legend order: file stem -> (episodes, updates per episode).
+# The two budgets first; then the `long` schedule run past its 300 episodes.
+SCHEDULES = {"paper": (90, 8), "long": (300, 8), "long1000": (1000, 8),
+             "long600u4": (600, 4), "long2000u4": (2000, 4)}
 
 
 def budget_label(arm):
     """`paper` / `long` budget, or the `long` schedule run to more episodes."""
     budget = arm.split("-")[1]
-    if budget in LONGER:
-        episodes, updates = LONGER[budget]
-        return f"long schedule, {episodes:,} episodes x {updates} updates"
-    return f"{budget} budget"
+    if budget in ("paper", "long"):
+        return f"{budget} budget"
+    episodes, updates = SCHEDULES[budget]
+    return f"long schedule, {episodes:,} episodes x {updates} updates"
 
 
 def protocol_points():
@@ -47,8 +49,8 @@ def protocol_points():
             plain.append(json.load(open(os.path.join(d, "eval.json")))["win_rate_mean"])
         if plain:
             rows.append((scale, "plain-paper", 90, plain))
-        for arm, budget, episodes in [("targeted", "paper", 90), ("targeted", "long", 300)] + [
-                ("targeted", b, e) for b, (e, _) in LONGER.items()]:
+        for budget, (episodes, _) in SCHEDULES.items():
+            arm = "targeted"
             path = os.path.join(RUNS, f"{arm}-{budget}-{scale}.jsonl")
             if os.path.exists(path):
                 w = [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
