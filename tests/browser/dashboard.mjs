@@ -478,9 +478,8 @@ try {
       await page.waitForSelector("[data-testid=arena][data-first-frame-ms]", { timeout: 10000 });
       times.push(Number(await page.getAttribute("[data-testid=arena]", "data-first-frame-ms")));
     }
-    const first = Math.min(...times);
     console.log(`     replay open (${longest.steps}-step V12 episode, ${(longest.raw_bytes / 1024).toFixed(0)} KiB raw): navigation to first frame ${times.map((t) => t.toFixed(0)).join(", ")} ms`);
-    check(longest.steps >= 250, `a ${longest.steps}-step V12 replay opens three times`);
+    check(longest.steps >= 250, `the longest V12 replay opened has at least 250 steps (${longest.steps})`);
     target(Math.max(...times) < 300, `a ${longest.steps}-step V12 replay opens in under 300 ms (worst of 3: ${Math.max(...times).toFixed(0)} ms)`);
   }
 
