@@ -35,6 +35,7 @@ impl From<LearnError> for CliError {
 pub const RESUME_KEYS: &[&str] = &[
     "train.episodes",
     "train.lr",
+    "train.lr_end_share",
     "train.grad_clip",
     "train.updates_per_episode",
     "train.batch",

@@ -419,6 +419,11 @@ pub struct TrainConfig {
     #[serde(default)]
     pub overlap_acting: bool,
     pub lr: f64,
+    /// The learning rate falls linearly over the episodes from `lr` at the first to
+    /// `lr x lr_end_share` at the last (1: constant, learning.md). Absent in
+    /// checkpoints written before it existed: 1.
+    #[serde(default = "default_lr_end_share")]
+    pub lr_end_share: f64,
     pub grad_clip: f32,
     pub target_update: TargetUpdate,
     pub target_tau: f32,
@@ -442,6 +447,10 @@ pub struct TrainConfig {
     /// Validation layouts per periodic evaluation. Absent before it existed: 20.
     #[serde(default = "default_eval_episodes")]
     pub eval_episodes: u64,
+}
+
+fn default_lr_end_share() -> f64 {
+    1.0
 }
 
 fn default_eval_episodes() -> u64 {
@@ -521,6 +530,7 @@ impl Validate for LearnConfig {
         check_range("train.seq_len", t.seq_len, 1, 1000, false)?;
         check_range("train.burn_in", t.burn_in, 0, 1000, false)?;
         check_range("train.lr", t.lr, 0.0, 1.0, true)?;
+        check_range("train.lr_end_share", t.lr_end_share, 0.0, 1.0, false)?;
         check_range("train.grad_clip", t.grad_clip, 0.0, 1e6, true)?;
         check_range("train.target_tau", t.target_tau, 0.0, 1.0, true)?;
         check_range(

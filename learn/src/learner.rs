@@ -73,6 +73,9 @@ pub struct Learner {
     pub updates: u64,
     /// Batches dropped because their gradient was not finite (not in `updates`).
     pub skipped_updates: u64,
+    /// The learning rate of the next updates: `train.lr` until the trainer sets the
+    /// episode's rate of its schedule (`train.lr_end_share`).
+    pub lr: f64,
 }
 
 fn floats<const D: usize>(data: &[f32], shape: [usize; D], device: &Device) -> Tensor<D> {
@@ -229,6 +232,7 @@ impl Learner {
         };
         let target = nets.clone().no_grad();
         let optim = AdamConfig::new().init();
+        let lr = cfg.train.lr;
         Learner {
             cfg,
             dims,
@@ -238,6 +242,7 @@ impl Learner {
             device,
             updates: 0,
             skipped_updates: 0,
+            lr,
         }
     }
 
@@ -257,7 +262,7 @@ impl Learner {
             self.skipped_updates += 1;
             return TrainStats { grad_norm, ..stats };
         }
-        self.nets = self.optim.step(self.cfg.train.lr, self.nets.clone(), grads);
+        self.nets = self.optim.step(self.lr, self.nets.clone(), grads);
         self.updates += 1;
         self.update_target();
         TrainStats { grad_norm, ..stats }

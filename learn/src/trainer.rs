@@ -3,6 +3,7 @@
 //! ```text
 //! for each episode:
 //!     epsilon <- linear schedule over the first `eps_anneal` of the episodes
+//!     learning rate <- linear from lr to lr x lr_end_share over the episodes
 //!     play one episode with the current actor (batched epsilon-greedy acting),
 //!         collecting its ESS decision points (and, when asked, recording it with
 //!         every decision explained)
@@ -329,6 +330,14 @@ impl Trainer {
         t.eps_start + (t.eps_end - t.eps_start) * frac
     }
 
+    /// The learning rate of an episode's updates: linear from `lr` at the first
+    /// episode to `lr x lr_end_share` at the last (constant at the default share 1).
+    pub fn lr_for(&self, episode: u64) -> f64 {
+        let t = &self.spec.learn.train;
+        let frac = (episode as f64 / (t.episodes.saturating_sub(1)).max(1) as f64).min(1.0);
+        t.lr * (1.0 + (t.lr_end_share - 1.0) * frac)
+    }
+
     /// Plays one episode, stores it, and runs the episode's updates.
     pub fn train_episode(&mut self) -> Result<EpisodeMetrics, LearnError> {
         Ok(self.train_episode_recorded(false)?.0)
@@ -345,6 +354,7 @@ impl Trainer {
         let e = self.progress.episode;
         let eps = self.epsilon_for(e);
         self.progress.epsilon = eps;
+        self.learner.lr = self.lr_for(e);
         let policy = self.policy();
         let seed = episode_seed(self.spec.seed, 0, e);
         // The trainer's env records exactly the episodes asked for.
@@ -515,5 +525,41 @@ mod tests {
             strip(&m),
             strip(&fresh.train_episode_recorded(false).unwrap().0)
         );
+    }
+
+    #[test]
+    fn the_learning_rate_falls_linearly_to_its_end_share_and_is_constant_by_default() {
+        let base = [
+            "train.episodes=5",
+            "train.eval_every=0",
+            "train.lr=0.001",
+            "train.updates_per_episode=1",
+            "train.batch=2",
+            "train.seq_len=3",
+        ];
+        let constant = tiny_trainer("ours", &base);
+        assert!((0..5).all(|e| constant.lr_for(e) == 0.001));
+        let sets = [&base[..], &["train.lr_end_share=0.1"]].concat();
+        let mut decayed = tiny_trainer("ours", &sets);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(decayed.lr_for(0), 0.001) && close(decayed.lr_for(4), 0.0001));
+        assert!(close(decayed.lr_for(2), 0.00055));
+        // The updates of each episode use that episode's rate, and they change the run.
+        let mut plain = tiny_trainer("ours", &base);
+        let mut seen = Vec::new();
+        let mut losses = (Vec::new(), Vec::new());
+        while !decayed.is_finished() {
+            losses.0.push(decayed.train_episode().unwrap().loss);
+            seen.push(decayed.learner.lr);
+            losses.1.push(plain.train_episode().unwrap().loss);
+        }
+        assert!(seen
+            .iter()
+            .enumerate()
+            .all(|(e, lr)| close(*lr, decayed.lr_for(e as u64))));
+        // Episode 0 updates at the same rate in both runs, and episode 1's loss is taken
+        // before its own update, so the losses part from episode 2 on.
+        assert_eq!(losses.0[..2], losses.1[..2]);
+        assert_ne!(losses.0, losses.1, "a decaying rate trains another run");
     }
 }

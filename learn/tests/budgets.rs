@@ -24,6 +24,7 @@ fn learning_md_schedule() -> TrainConfig {
         burn_in: 0,
         overlap_acting: false,
         lr: 0.0005,
+        lr_end_share: 1.0,
         grad_clip: 10.0,
         target_update: TargetUpdate::Soft,
         target_tau: 0.01,
