@@ -53,6 +53,9 @@ pub struct Batch {
     pub terminal: Vec<bool>,
     /// The point exists (false: padding past the episode's end).
     pub valid: Vec<bool>,
+    /// [b, t+1, n, A]: the points' lookahead targets (NaN where none); empty when no
+    /// point of the batch has any.
+    pub lookahead: Vec<f32>,
 }
 
 impl ReplayBuffer {
@@ -179,6 +182,7 @@ impl Batch {
             tau: vec![1.0; b * steps],
             terminal: vec![true; b * steps],
             valid: vec![false; b * steps],
+            lookahead: Vec::new(),
         };
         for (s, w) in windows.iter().enumerate() {
             batch.burn[s] = w.burn.min(burn_in);
@@ -203,6 +207,12 @@ impl Batch {
                 batch.tau[st] = p.tau as f32;
                 batch.terminal[st] = p.terminal;
                 batch.valid[st] = true;
+                if !p.lookahead.is_empty() {
+                    if batch.lookahead.is_empty() {
+                        batch.lookahead = vec![f32::NAN; b * steps * n * a_n];
+                    }
+                    batch.lookahead[st * n * a_n..(st + 1) * n * a_n].copy_from_slice(&p.lookahead);
+                }
             }
         }
         Some(batch)
@@ -306,6 +316,7 @@ mod tests {
                     reward: tag,
                     tau: 1,
                     terminal: k + 1 == len,
+                    lookahead: Vec::new(),
                 }
             })
             .collect();

@@ -203,7 +203,7 @@ fn put_bools(out: &mut Vec<u8>, v: impl Iterator<Item = bool>) {
 pub fn encode_buffer<'a>(episodes: impl Iterator<Item = &'a Episode>) -> Vec<u8> {
     let episodes: Vec<&Episode> = episodes.collect();
     let mut out = Vec::new();
-    out.extend_from_slice(b"SWR2");
+    out.extend_from_slice(b"SWR3");
     put_u32(&mut out, episodes.len() as u32);
     let first = episodes.iter().find_map(|e| e.points.first());
     let (n, obs, state, h, avail) = first.map_or((0, 0, 0, 0, 0), |p| {
@@ -234,6 +234,9 @@ pub fn encode_buffer<'a>(episodes: impl Iterator<Item = &'a Episode>) -> Vec<u8>
             put_f32s(&mut out, &[p.reward]);
             put_u32(&mut out, p.tau);
             out.push(u8::from(p.terminal));
+            // SWR3: the lookahead targets (N x A, as the avail mask), when there are.
+            out.push(u8::from(!p.lookahead.is_empty()));
+            put_f32s(&mut out, &p.lookahead);
         }
     }
     out
@@ -272,12 +275,15 @@ impl Reader<'_> {
     }
 }
 
-/// Decodes what [`encode_buffer`] wrote.
+/// Decodes what [`encode_buffer`] wrote (and the SWR2 files written before the
+/// lookahead targets existed: none).
 pub fn decode_buffer(bytes: &[u8]) -> Result<Vec<Episode>, String> {
     let mut r = Reader { bytes, at: 0 };
-    if r.take(4)? != b"SWR2" {
-        return Err("not a replay buffer file".into());
-    }
+    let with_lookahead = match r.take(4)? {
+        b"SWR3" => true,
+        b"SWR2" => false,
+        _ => return Err("not a replay buffer file".into()),
+    };
     let count = r.u32()? as usize;
     let (n, obs, state, h, avail_len) = (
         r.u32()? as usize,
@@ -306,6 +312,11 @@ pub fn decode_buffer(bytes: &[u8]) -> Result<Vec<Episode>, String> {
             let reward = r.f32s(1)?[0];
             let tau = r.u32()?;
             let terminal = r.take(1)?[0] != 0;
+            let lookahead = if with_lookahead && r.take(1)?[0] != 0 {
+                r.f32s(avail_len)?
+            } else {
+                Vec::new()
+            };
             ep.points.push(DecisionPoint {
                 obs: obs_v,
                 actions,
@@ -318,6 +329,7 @@ pub fn decode_buffer(bytes: &[u8]) -> Result<Vec<Episode>, String> {
                 reward,
                 tau,
                 terminal,
+                lookahead,
             });
         }
         episodes.push(ep);

@@ -433,6 +433,15 @@ pub struct TrainConfig {
     pub eps_anneal: f32,
     pub updates_per_episode: usize,
     pub agent_loss_weight: f32,
+    /// The share of training decisions (with a choice) whose actions are each played
+    /// out with always chase, for the lookahead loss (0: none). Absent in checkpoints
+    /// written before it existed: 0.
+    #[serde(default)]
+    pub lookahead_share: f32,
+    /// Weight of the lookahead loss: the agent's Q differences between its valid
+    /// actions regressed on the playouts' (`lookahead`). Absent before it existed: 1.
+    #[serde(default = "default_lookahead_weight")]
+    pub lookahead_weight: f32,
     pub reward_scale: f32,
     pub buffer_episodes: usize,
     /// Absent in checkpoints written before it existed: the expert.
@@ -450,6 +459,10 @@ pub struct TrainConfig {
 }
 
 fn default_lr_end_share() -> f64 {
+    1.0
+}
+
+fn default_lookahead_weight() -> f32 {
     1.0
 }
 
@@ -553,6 +566,22 @@ impl Validate for LearnConfig {
         check_range(
             "train.agent_loss_weight",
             t.agent_loss_weight,
+            0.0,
+            1000.0,
+            false,
+        )?;
+        check_range("train.lookahead_share", t.lookahead_share, 0.0, 1.0, false)?;
+        if t.lookahead_share > 0.0 && self.method.timing == Timing::Primitive {
+            return Err(ConfigError::Invalid {
+                key: "train.lookahead_share".into(),
+                message: "the lookahead plays out macro-actions: it needs timing event or \
+                          sync, not primitive"
+                    .into(),
+            });
+        }
+        check_range(
+            "train.lookahead_weight",
+            t.lookahead_weight,
             0.0,
             1000.0,
             false,

@@ -7,6 +7,7 @@
 
 use crate::config::Experience;
 use crate::ess::{Collector, Episode, PointInput};
+use crate::lookahead::{action_values, split_action, Lookahead};
 use crate::nets::actor::FLAG_FEATURES;
 use crate::policy::{epsilon_greedy, greedy, Policy};
 use rand::Rng;
@@ -78,6 +79,9 @@ pub struct Acting {
     /// When the env records: attach each decision, explained, to the frame it was
     /// taken from (the same actions and random draws as without).
     pub explain: bool,
+    /// Play out the actions of a share of the decisions for the lookahead targets
+    /// (collecting only; None: none, and no random draws for it).
+    pub lookahead: Option<Lookahead>,
 }
 
 /// The attention behind agent `i`'s decision in `world` (the state it decided in), from
@@ -244,29 +248,26 @@ pub fn play(
             env.step_primitive(&commands)?
         } else {
             for i in 0..n {
-                let (action, target) = match chosen[i].map(usize::from) {
-                    Some(r) if r >= N_MACRO => {
-                        // Row r - 4: chase an enemy's row, support an ally's.
-                        let row = r - N_MACRO;
-                        let enemy = row >= n;
-                        let a = if enemy {
-                            MacroAction::Chase
-                        } else {
-                            MacroAction::Support
-                        };
-                        (Some(a), Some(row))
-                    }
-                    Some(a) => (MacroAction::from_index(a), None),
-                    None => (None, None),
-                };
-                decisions[i] = action;
-                targets[i] = target;
-                if let Some(a) = action {
+                // Index 4 + r: chase an enemy's row r, support an ally's.
+                let split = chosen[i].and_then(|a| split_action(usize::from(a), n));
+                decisions[i] = split.map(|(a, _)| a);
+                targets[i] = split.and_then(|(_, t)| t);
+                if let Some((a, t)) = split {
                     result.choices[a.index()] += 1;
-                    result.targeted += u64::from(target.is_some());
+                    result.targeted += u64::from(t.is_some());
                 }
             }
-            env.step_targeted(&decisions, if targeted { &targets } else { &[] })?
+            let targets = if targeted { &targets[..] } else { &[] };
+            if let (Some(la), Some(c)) = (acting.lookahead.as_ref(), collector.as_mut()) {
+                for i in (0..n).filter(|&i| chosen[i].is_some()) {
+                    let avail_i = &avail[i * na..(i + 1) * na];
+                    if avail_i.iter().filter(|&&x| x).count() >= 2 && rng.random::<f32>() < la.share
+                    {
+                        c.lookahead(i, &action_values(env, &decisions, targets, i, avail_i, la)?);
+                    }
+                }
+            }
+            env.step_targeted(&decisions, targets)?
         };
         result.ret += out.reward;
         result.count_kills(&out.info.killed, n);

@@ -44,6 +44,10 @@ pub struct DecisionPoint {
     pub tau: u32,
     /// The episode (or, under `per_agent`, the agent's life) ended before another point.
     pub terminal: bool,
+    /// The lookahead targets (`train.lookahead_share`), N x A: Q^chase of each action
+    /// of an agent that decided here and was played out (`lookahead`), NaN for every
+    /// other entry. Empty when no agent of the point was played out.
+    pub lookahead: Vec<f32>,
 }
 
 /// A whole episode of points.
@@ -142,6 +146,7 @@ impl Collector {
                     reward: 0.0,
                     tau: 0,
                     terminal: false,
+                    lookahead: Vec::new(),
                 });
             }
             return;
@@ -161,7 +166,26 @@ impl Collector {
             reward: 0.0,
             tau: 0,
             terminal: false,
+            lookahead: Vec::new(),
         });
+    }
+
+    /// Attaches agent `i`'s lookahead targets (its A action values, NaN where none) to
+    /// the point it just decided at: the last point, or its own open transition under
+    /// `per_agent`.
+    pub fn lookahead(&mut self, i: usize, values: &[f32]) {
+        let a = self.actions;
+        debug_assert_eq!(values.len(), a);
+        let (point, row) = if self.experience == Experience::PerAgent {
+            (self.open[i].as_mut(), 0)
+        } else {
+            (self.episode.points.last_mut(), i)
+        };
+        let Some(p) = point else { return };
+        if p.lookahead.is_empty() {
+            p.lookahead = vec![f32::NAN; p.actions.len() * a];
+        }
+        p.lookahead[row * a..(row + 1) * a].copy_from_slice(values);
     }
 
     /// One env step's shared reward, credited to the span of the last point (and,
@@ -205,5 +229,54 @@ impl Collector {
             p.terminal = true;
         }
         vec![self.episode]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point where agent 1 of 2 decides action 3 (agent 0 holds), 4 actions each.
+    fn point(c: &mut Collector) {
+        c.point(PointInput {
+            obs: &[0.0, 1.0],
+            avail: &[true; 8],
+            state: &[0.5],
+            chosen: &[None, Some(3)],
+            advanced: &[false, true],
+            alive: &[true, true],
+            h_in: &[0.0, 0.0],
+        });
+        c.step(1.0, &[true, true]);
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn lookahead_values_attach_to_the_deciding_agents_row_of_its_point() {
+        let nan = f32::NAN;
+        let g = [1.0, nan, 2.5, -3.0];
+        // Joint points: the last point, row of agent 1, NaN in agent 0's row.
+        let mut c = Collector::new(2, 1, 1, 4, Experience::Ess);
+        point(&mut c);
+        point(&mut c);
+        c.lookahead(1, &g);
+        let ep = c.finish().remove(0);
+        assert!(ep.points[0].lookahead.is_empty(), "no playout at point 0");
+        assert_eq!(
+            bits(&ep.points[1].lookahead),
+            bits(&[nan, nan, nan, nan, 1.0, nan, 2.5, -3.0])
+        );
+        // Per agent: the agent's own open transition, its only row.
+        let mut c = Collector::new(2, 1, 1, 4, Experience::PerAgent);
+        point(&mut c);
+        c.lookahead(1, &g);
+        point(&mut c);
+        let own = c.finish();
+        assert_eq!(own.len(), 1, "only agent 1 decided");
+        assert_eq!(bits(&own[0].points[0].lookahead), bits(&g));
+        assert!(own[0].points[1].lookahead.is_empty());
     }
 }

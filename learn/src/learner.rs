@@ -25,8 +25,16 @@
 //!    discount over its own elapsed steps ([`agent_targets`]). Samples whose next own
 //!    point falls outside the sequence are masked out.
 //!
-//! Loss = mean TD error^2 of Q_tot + w x mean per-agent TD error^2; with mixer `none`
-//! (independent learners) the per-agent loss alone.
+//! 5. The lookahead loss (`train.lookahead_share` > 0): where a trained point holds an
+//!    agent's playout values G_a of its valid actions ([`crate::lookahead`]), the
+//!    agent's Q differences are regressed on theirs: (Q_a - mean Q) against
+//!    (G_a - mean G) over those actions ([`lookahead_targets`]). Only differences: the
+//!    playouts value always chase's continuation, not the learned policy's, so they
+//!    tell which action is better, and the TD losses keep the level.
+//!
+//! Loss = mean TD error^2 of Q_tot + w x mean per-agent TD error^2 plus
+//! w_la x mean lookahead error^2; with mixer `none` (independent learners) the
+//! per-agent terms alone.
 
 use crate::buffer::Batch;
 use crate::config::{LearnConfig, Mixer, TargetUpdate};
@@ -59,6 +67,8 @@ pub struct TrainStats {
     pub loss: f32,
     pub td_loss: f32,
     pub agent_loss: f32,
+    /// The lookahead loss (0 when the batch holds no lookahead targets).
+    pub lookahead_loss: f32,
     pub grad_norm: f32,
 }
 
@@ -215,6 +225,39 @@ pub fn agent_targets(
         }
     }
     out
+}
+
+/// The lookahead targets of a batch, centred: for agent i at trained point k of
+/// sequence s with playout values G_a of at least two actions, target[b, k, i, a] =
+/// G_a - mean G over those actions and mask 1 there; 0 elsewhere. None when the
+/// batch holds no lookahead value at a trained point.
+pub fn lookahead_targets(batch: &Batch) -> Option<(Vec<f32>, Vec<f32>)> {
+    if batch.lookahead.is_empty() {
+        return None;
+    }
+    let (b, steps, n, na) = (batch.b, batch.t + 1, batch.n, batch.actions_n);
+    let mut target = vec![0.0f32; b * steps * n * na];
+    let mut mask = vec![0.0f32; b * steps * n * na];
+    let mut any = false;
+    for s in 0..b {
+        for k in (0..batch.t).filter(|&k| batch.trains(s, k) && batch.valid[s * steps + k]) {
+            for i in 0..n {
+                let at = ((s * steps + k) * n + i) * na;
+                let g = &batch.lookahead[at..at + na];
+                let count = g.iter().filter(|x| !x.is_nan()).count();
+                if count < 2 {
+                    continue;
+                }
+                let mean = g.iter().filter(|x| !x.is_nan()).sum::<f32>() / count as f32;
+                for (a, &v) in g.iter().enumerate().filter(|(_, v)| !v.is_nan()) {
+                    target[at + a] = v - mean;
+                    mask[at + a] = 1.0;
+                }
+                any = true;
+            }
+        }
+    }
+    any.then_some((target, mask))
 }
 
 impl Learner {
@@ -480,10 +523,25 @@ impl Learner {
         let mask = floats(&at.mask, [b, t, n], dev);
         let td_i = (q_taken.narrow(1, 0, t) - y_i) * mask.clone();
         let agent_loss = td_i.powi_scalar(2).sum() / mask.sum().clamp_min(1.0);
-        let loss = match td_loss.clone() {
+        let mut loss = match td_loss.clone() {
             Some(td) => td + agent_loss.clone() * tr.agent_loss_weight,
             None => agent_loss.clone(),
         };
+
+        // 5. Lookahead loss: the agents' Q differences against the playouts'.
+        let lookahead_loss = lookahead_targets(batch)
+            .filter(|_| tr.lookahead_weight > 0.0)
+            .map(|(target, mask)| {
+                let mask = floats(&mask, [b, steps, n, na], dev);
+                let target = floats(&target, [b, steps, n, na], dev);
+                let count = mask.clone().sum_dim(3).clamp_min(1.0);
+                let mean = (q_all.clone() * mask.clone()).sum_dim(3) / count;
+                let err = (q_all.clone() - mean) * mask.clone() - target;
+                err.powi_scalar(2).sum() / mask.sum().clamp_min(1.0)
+            });
+        if let Some(la) = &lookahead_loss {
+            loss = loss + la.clone() * tr.lookahead_weight;
+        }
         let scalar = |x: &Tensor<1>| {
             x.clone()
                 .into_data()
@@ -495,6 +553,7 @@ impl Learner {
             loss: scalar(&loss),
             td_loss: td_loss.as_ref().map_or(0.0, scalar),
             agent_loss: scalar(&agent_loss),
+            lookahead_loss: lookahead_loss.as_ref().map_or(0.0, scalar),
             grad_norm: 0.0,
         };
         (loss, stats)
@@ -624,7 +683,7 @@ pub fn clip_global_norm<M: Module>(module: &M, grads: &mut GradientsParams, max_
 
 #[cfg(test)]
 mod tests {
-    use super::{agent_targets, lambda_targets};
+    use super::{agent_targets, lambda_targets, lookahead_targets};
     use crate::buffer::Batch;
     use burn::prelude::*;
 
@@ -724,6 +783,7 @@ mod tests {
                 false, false, false, false, false, false, false, true, true, true,
             ],
             valid: vec![true, true, true, true, true, true, true, true, false, false],
+            lookahead: vec![],
         }
     }
 
@@ -800,5 +860,44 @@ mod tests {
         let (c, w, _) = target(&scaled, 0, 0, 0);
         assert!((c - 0.2375).abs() < 1e-6, "{c}");
         close(&w, &[0.0, 0.0, 0.0, 0.0625, 0.0]);
+    }
+
+    #[test]
+    fn lookahead_targets_are_centred_over_the_played_actions_at_trained_points() {
+        let mut batch = two_sequences();
+        assert_eq!(lookahead_targets(&batch), None, "no lookahead, no term");
+        let (n, na, steps) = (2, 4, 5);
+        let nan = f32::NAN;
+        batch.lookahead = vec![nan; 2 * steps * n * na];
+        let mut put = |s: usize, k: usize, i: usize, g: [f32; 4]| {
+            let at = ((s * steps + k) * n + i) * na;
+            batch.lookahead[at..at + na].copy_from_slice(&g);
+        };
+        // Sequence 0, point 0, agent 0: three actions played out, mean 3.
+        put(0, 0, 0, [1.0, nan, 3.0, 5.0]);
+        // Point 1, agent 1: one action only, nothing to compare: no sample.
+        put(0, 1, 1, [nan, nan, nan, 7.0]);
+        // Point 4 is the target's next point, not a trained one: no sample.
+        put(0, 4, 1, [1.0, 2.0, nan, nan]);
+        // Sequence 1, point 2, agent 1: two actions.
+        put(1, 2, 1, [nan, -4.0, nan, 2.0]);
+        // Point 3 of sequence 1 is padding: no sample.
+        put(1, 3, 0, [1.0, 2.0, 3.0, 4.0]);
+        let (target, mask) = lookahead_targets(&batch).unwrap();
+        let mut want_t = vec![0.0; 2 * steps * n * na];
+        let mut want_m = vec![0.0; 2 * steps * n * na];
+        for (s, k, i, a, v) in [
+            (0, 0, 0, 0, -2.0),
+            (0, 0, 0, 2, 0.0),
+            (0, 0, 0, 3, 2.0),
+            (1, 2, 1, 1, -3.0),
+            (1, 2, 1, 3, 3.0),
+        ] {
+            let at = ((s * steps + k) * n + i) * na + a;
+            want_t[at] = v;
+            want_m[at] = 1.0;
+        }
+        assert_eq!(target, want_t);
+        assert_eq!(mask, want_m);
     }
 }

@@ -8,6 +8,8 @@
 //! - [`ess`], [`buffer`]: decision points of event-driven episodes, sequence sampling.
 //! - [`learner`]: double-Q QMIX targets with gamma^tau, the per-agent loss, Adam with
 //!   global-norm clipping, target updates.
+//! - [`lookahead`]: the optional lookahead targets, actions played out with always
+//!   chase at sampled decisions.
 //! - [`policy`], [`episode`], [`trainer`]: batched epsilon-greedy acting and the loop.
 //! - [`checkpoint`], [`eval`]: resume exactly; the paper's Table II protocol for a
 //!   learned policy or a yardstick.
@@ -25,6 +27,7 @@ pub mod ess;
 pub mod eval;
 pub mod experiment;
 pub mod learner;
+pub mod lookahead;
 pub mod lowlevel;
 pub mod nets;
 pub mod policy;

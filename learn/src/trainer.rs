@@ -22,6 +22,7 @@ use crate::episode::{play, Acting, EpisodeResult};
 use crate::error::LearnError;
 use crate::eval::{evaluate, EvalReport, LayoutKind, Seeds};
 use crate::learner::Learner;
+use crate::lookahead::Lookahead;
 use crate::nets::Dims;
 use crate::policy::Policy;
 use rand::SeedableRng;
@@ -164,11 +165,17 @@ impl RunSpec {
     /// How this run acts while training with exploration `eps`.
     pub fn acting(&self, eps: f32, collect: bool) -> Acting {
         let experience = self.learn.method.experience;
+        let t = &self.learn.train;
         Acting {
             eps,
             collect: collect.then_some(experience),
             every_step: experience == Experience::PerStep,
             explain: false,
+            lookahead: (collect && t.lookahead_share > 0.0).then_some(Lookahead {
+                share: t.lookahead_share,
+                gamma: t.gamma,
+                reward_scale: t.reward_scale,
+            }),
         }
     }
 }

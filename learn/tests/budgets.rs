@@ -34,6 +34,8 @@ fn learning_md_schedule() -> TrainConfig {
         eps_anneal: 0.5,
         updates_per_episode: 8,
         agent_loss_weight: 1.0,
+        lookahead_share: 0.0,
+        lookahead_weight: 1.0,
         reward_scale: 0.1,
         buffer_episodes: 5000,
         opponent: Opponent::Expert,

@@ -1,0 +1,179 @@
+//! The lookahead target (`train.lookahead_share`): at a sampled decision of a training
+//! episode, every valid action of the deciding agent is played out on a copy of the
+//! env, the other agents deciding as they did, and every later decision of every blue
+//! agent taken by always chase. The discounted, scaled return of each playout is
+//! Q^chase(s, a), the value of the action followed by always chase: one step of policy
+//! improvement over always chase, the signal `sim/examples/distill.rs` fitted its
+//! rules to, given here to the network with its full view. The learner regresses the
+//! agent's Q differences between these actions on the playouts' differences
+//! (`learner`, step 5).
+//!
+//! The game and the expert are deterministic given blue's decisions, so a playout
+//! values an action exactly from the full state (with foresight); the network,
+//! seeing only its observation, can learn only their expectation given what it sees.
+
+use swarm_sim::rollout::preferred;
+use swarm_sim::yardstick::CHASE;
+use swarm_sim::{Env, MacroAction, SimError, N_MACRO};
+
+/// How the playouts are discounted and scaled: as the learner's targets are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lookahead {
+    /// The share of decisions (with a choice) that get playouts.
+    pub share: f32,
+    /// Discount per step.
+    pub gamma: f32,
+    /// The learner trains on reward x this.
+    pub reward_scale: f32,
+}
+
+/// Action index `a` of an agent's Q vector as the macro-action and target row the env
+/// takes: 0..4 the plain macro-actions, 4 + r chase (enemy row r >= n) or support
+/// (ally row r < n) of the robot of observation row r. None: out of range.
+pub fn split_action(a: usize, n: usize) -> Option<(MacroAction, Option<usize>)> {
+    if a < N_MACRO {
+        return MacroAction::from_index(a).map(|m| (m, None));
+    }
+    let row = a - N_MACRO;
+    (row < 2 * n).then(|| {
+        let kind = if row >= n {
+            MacroAction::Chase
+        } else {
+            MacroAction::Support
+        };
+        (kind, Some(row))
+    })
+}
+
+/// The discounted, scaled return of `env` played to its end from this step: this
+/// step with `decisions` and `targets` (as [`Env::step_targeted`] takes them), then
+/// always chase for every blue decision. `env` is consumed (pass a copy).
+pub fn play_out_chase(
+    mut env: Env,
+    decisions: &[Option<MacroAction>],
+    targets: &[Option<usize>],
+    la: &Lookahead,
+) -> Result<f32, SimError> {
+    env.take_recording(); // a playout is not part of the recorded episode
+    let mut out = env.step_targeted(decisions, targets)?;
+    let (mut g, mut disc) = (0.0f32, 1.0f32);
+    let mut next: Vec<Option<MacroAction>> = vec![None; decisions.len()];
+    loop {
+        g += disc * out.reward * la.reward_scale;
+        if out.done {
+            return Ok(g);
+        }
+        disc *= la.gamma;
+        let obs = &out.observation;
+        for (i, d) in next.iter_mut().enumerate() {
+            *d = obs.must_decide[i].then(|| preferred(&CHASE, &obs.avail[i]));
+        }
+        out = env.step(&next)?;
+    }
+}
+
+/// Q^chase of each action of agent `agent` at the current step of `env`: `avail` is
+/// its mask over the A actions, `decisions` and `targets` the step's joint decision
+/// (agent `agent`'s entry is replaced by each action in turn). NaN for actions not
+/// available.
+pub fn action_values(
+    env: &Env,
+    decisions: &[Option<MacroAction>],
+    targets: &[Option<usize>],
+    agent: usize,
+    avail: &[bool],
+    la: &Lookahead,
+) -> Result<Vec<f32>, SimError> {
+    let n = decisions.len();
+    let mut ds = decisions.to_vec();
+    let mut ts: Vec<Option<usize>> = if targets.is_empty() {
+        vec![None; n]
+    } else {
+        targets.to_vec()
+    };
+    avail
+        .iter()
+        .enumerate()
+        .map(|(a, &ok)| {
+            let Some((action, target)) = split_action(a, n).filter(|_| ok) else {
+                return Ok(f32::NAN);
+            };
+            ds[agent] = Some(action);
+            ts[agent] = target;
+            play_out_chase(env.clone(), &ds, &ts, la)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_sim::{scenario_from, EnvOptions};
+
+    fn env(scale: &str, targeted: bool) -> Env {
+        let set = vec![format!("macro_actions.targeted={targeted}")];
+        let sc = scenario_from(scale, "paper", None, &set).unwrap();
+        Env::new(sc, EnvOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn action_indices_split_into_macro_actions_and_rows() {
+        assert_eq!(split_action(1, 4), Some((MacroAction::Escape, None)));
+        assert_eq!(split_action(4, 4), Some((MacroAction::Support, Some(0))));
+        assert_eq!(split_action(7, 4), Some((MacroAction::Support, Some(3))));
+        assert_eq!(split_action(8, 4), Some((MacroAction::Chase, Some(4))));
+        assert_eq!(split_action(11, 4), Some((MacroAction::Chase, Some(7))));
+        assert_eq!(split_action(12, 4), None);
+    }
+
+    #[test]
+    fn the_value_of_chasing_at_the_first_decision_is_always_chases_discounted_return() {
+        // At the first step every agent decides. With every agent chasing (the
+        // preference order), agent 0's value of its preferred action is the
+        // discounted return of the whole always-chase episode, summed here step by
+        // step on another env; every other valid action differs from it only by what
+        // agent 0 does first, and invalid ones are NaN.
+        let la = Lookahead {
+            share: 1.0,
+            gamma: 0.99,
+            reward_scale: 0.1,
+        };
+        let mut e = env("v4", false);
+        let obs = e.reset(31).unwrap();
+        let first: Vec<Option<MacroAction>> = (0..4)
+            .map(|i| obs.must_decide[i].then(|| preferred(&CHASE, &obs.avail[i])))
+            .collect();
+        assert!(first.iter().all(Option::is_some));
+        let values = action_values(&e, &first, &[], 0, &obs.avail[0], &la).unwrap();
+        let mut by_hand = e.clone();
+        let (mut g, mut disc, mut decisions) = (0.0f32, 1.0f32, first.clone());
+        loop {
+            let out = by_hand.step(&decisions).unwrap();
+            g += disc * out.reward * 0.1;
+            disc *= 0.99;
+            if out.done {
+                break;
+            }
+            let o = &out.observation;
+            decisions = (0..4)
+                .map(|i| o.must_decide[i].then(|| preferred(&CHASE, &o.avail[i])))
+                .collect();
+        }
+        let chosen = first[0].unwrap().index();
+        assert_eq!(values[chosen], g);
+        for (a, v) in values.iter().enumerate() {
+            assert_eq!(v.is_nan(), !obs.avail[0][a], "action {a}: {v}");
+        }
+        // The env itself is untouched.
+        assert_eq!(e.steps(), 0);
+        // Playing out is deterministic.
+        assert_eq!(
+            values.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            action_values(&e, &first, &[], 0, &obs.avail[0], &la)
+                .unwrap()
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        );
+    }
+}
