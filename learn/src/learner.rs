@@ -529,8 +529,9 @@ impl Learner {
         };
 
         // 5. Lookahead loss: the agents' Q differences against the playouts'.
-        let lookahead_loss = lookahead_targets(batch)
-            .filter(|_| tr.lookahead_weight > 0.0)
+        let lookahead_loss = (tr.lookahead_weight > 0.0)
+            .then(|| lookahead_targets(batch))
+            .flatten()
             .map(|(target, mask)| {
                 let mask = floats(&mask, [b, steps, n, na], dev);
                 let target = floats(&target, [b, steps, n, na], dev);

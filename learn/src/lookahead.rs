@@ -110,12 +110,6 @@ mod tests {
     use super::*;
     use swarm_sim::{scenario_from, EnvOptions};
 
-    fn env(scale: &str, targeted: bool) -> Env {
-        let set = vec![format!("macro_actions.targeted={targeted}")];
-        let sc = scenario_from(scale, "paper", None, &set).unwrap();
-        Env::new(sc, EnvOptions::default()).unwrap()
-    }
-
     #[test]
     fn action_indices_split_into_macro_actions_and_rows() {
         assert_eq!(split_action(1, 4), Some((MacroAction::Escape, None)));
@@ -138,7 +132,8 @@ mod tests {
             gamma: 0.99,
             reward_scale: 0.1,
         };
-        let mut e = env("v4", false);
+        let sc = scenario_from("v4", "paper", None, &[]).unwrap();
+        let mut e = Env::new(sc, EnvOptions::default()).unwrap();
         let obs = e.reset(31).unwrap();
         let first: Vec<Option<MacroAction>> = (0..4)
             .map(|i| obs.must_decide[i].then(|| preferred(&CHASE, &obs.avail[i])))
