@@ -87,7 +87,8 @@ pub fn check(rec: &Recording) -> Result<(), String> {
 
 /// The blue team's reward at each frame (0 at frame 0), as the env computes it from
 /// the state: the change of the vitality difference (blue minus red) times
-/// `reward.scale`, `reward.kill_bonus` per red robot destroyed, and `reward.win_bonus`
+/// `reward.scale`, `reward.kill_bonus` per red robot destroyed, minus
+/// `reward.death_penalty` per blue robot destroyed, and `reward.win_bonus`
 /// on the last frame of a won episode. Summed in f32 in frame order, it is the
 /// episode's return that `swarm sim` and `swarm train` report.
 pub fn rewards(rec: &Recording) -> Vec<f32> {
@@ -102,10 +103,13 @@ pub fn rewards(rec: &Recording) -> Vec<f32> {
     for (k, pair) in rec.frames.windows(2).enumerate() {
         let (before, f) = (&pair[0], &pair[1]);
         let diff = vit(f, 0..n) - vit(f, n..2 * n);
-        let red_killed = (n..2 * n)
-            .filter(|&i| before.robots[i].alive && !f.robots[i].alive)
-            .count();
-        let mut reward = r.scale * (diff - prev_diff) as f32 + r.kill_bonus * red_killed as f32;
+        let killed = |range: std::ops::Range<usize>| {
+            range
+                .filter(|&i| before.robots[i].alive && !f.robots[i].alive)
+                .count() as f32
+        };
+        let mut reward = r.scale * (diff - prev_diff) as f32 + r.kill_bonus * killed(n..2 * n)
+            - r.death_penalty * killed(0..n);
         prev_diff = diff;
         if k + 1 == last && rec.outcome == Some(Outcome::Win) {
             reward += r.win_bonus;
@@ -434,6 +438,7 @@ mod tests {
         // The paper's profile has no kill or win bonus: give them values too.
         let bonuses = [
             "reward.kill_bonus=3".to_string(),
+            "reward.death_penalty=5".into(),
             "reward.win_bonus=7".into(),
         ];
         for sets in [&[][..], &bonuses[..]] {

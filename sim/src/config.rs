@@ -222,6 +222,11 @@ pub struct RewardConfig {
     pub scale: f32,
     /// Bonus per enemy killed.
     pub kill_bonus: f32,
+    /// Penalty per blue robot killed (subtracted). With `kill_bonus` equal to it, the
+    /// pair pays the change of the alive margin that decides the outcome. Absent in
+    /// configs written before it existed: 0.
+    #[serde(default)]
+    pub death_penalty: f32,
     /// Bonus at the end of a won episode.
     pub win_bonus: f32,
     /// Weight `eps_p` of the subgoal term of the planning reward.
@@ -441,6 +446,7 @@ impl Validate for GameConfig {
         let rw = &self.reward;
         check_range("reward.scale", rw.scale, -1e6, 1e6, false)?;
         check_range("reward.kill_bonus", rw.kill_bonus, -1e6, 1e6, false)?;
+        check_range("reward.death_penalty", rw.death_penalty, -1e6, 1e6, false)?;
         check_range("reward.win_bonus", rw.win_bonus, -1e6, 1e6, false)?;
         check_range("reward.eps_p", rw.eps_p, 0.0, 1.0, false)?;
         check_range(

@@ -562,7 +562,7 @@ impl Env {
         }
         let was_alive: Vec<bool> = self.world.robots.iter().map(|r| r.alive).collect();
         let mut killed = Vec::new();
-        let mut red_killed = 0u32;
+        let (mut red_killed, mut blue_killed) = (0u32, 0u32);
         for (i, r) in self.world.robots.iter_mut().enumerate() {
             if damage[i] == 0 || !r.alive {
                 continue;
@@ -574,8 +574,9 @@ impl Env {
                 r.omega = 0.0;
                 r.engaged = false;
                 killed.push(i);
-                if r.team == Team::Red {
-                    red_killed += 1;
+                match r.team {
+                    Team::Red => red_killed += 1,
+                    Team::Blue => blue_killed += 1,
                 }
             }
         }
@@ -640,7 +641,8 @@ impl Env {
         let diff = i64::from(self.world.vitality_sum(Team::Blue))
             - i64::from(self.world.vitality_sum(Team::Red));
         let mut reward = cfg.reward.scale * (diff - self.prev_diff) as f32
-            + cfg.reward.kill_bonus * red_killed as f32;
+            + cfg.reward.kill_bonus * red_killed as f32
+            - cfg.reward.death_penalty * blue_killed as f32;
         self.prev_diff = diff;
         let blue_alive = self.world.alive_count(Team::Blue);
         let red_alive = self.world.alive_count(Team::Red);

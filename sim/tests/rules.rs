@@ -190,6 +190,39 @@ fn a_shooter_killed_in_the_same_step_still_hits() {
     assert_eq!(out.outcome, Some(swarm_sim::Outcome::Draw));
 }
 
+/// The kill bonus is paid per red robot killed and the death penalty charged per blue
+/// robot killed, on the step of the kill, on top of the vitality difference.
+#[test]
+fn kills_pay_the_kill_bonus_and_deaths_cost_the_death_penalty() {
+    let sets = [
+        "robot.vitality=1",
+        "reward.kill_bonus=3",
+        "reward.death_penalty=5",
+    ];
+    let sc = scenario(open_map(40.0, 20.0), 1, &sets);
+    let scale = sc.cfg.reward.scale;
+    let pi = std::f32::consts::PI;
+    // Facing red's back, blue kills it; facing away from red that faces it, blue dies.
+    // Facing each other, both die: +3 - 5.
+    for (red_phi, blue_phi, kills, want) in [
+        (0.0, 0.0, 1, scale + 3.0),
+        (pi, pi, 1, -scale - 5.0),
+        (pi, 0.0, 2, 3.0 - 5.0),
+    ] {
+        let layout = Layout {
+            blue: vec![pose(-2.0, 0.0, blue_phi)],
+            red: vec![pose(2.0, 0.0, red_phi)],
+        };
+        let mut env = env(&sc, Control::Idle, Control::Idle, &layout);
+        let out = env.step(&[]).unwrap();
+        assert_eq!(out.info.killed.len(), kills);
+        assert_eq!(out.reward, want, "red at {red_phi}, blue at {blue_phi}");
+    }
+    // Off by default: the paper's reward.
+    let paper = GameConfig::paper().reward;
+    assert_eq!((paper.kill_bonus, paper.death_penalty), (0.0, 0.0));
+}
+
 /// Mirroring a layout (x -> -x, heading -> pi - heading) and swapping the teams' roles
 /// gives the mirrored battle: the expert has no team or index preference.
 #[test]
