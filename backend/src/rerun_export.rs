@@ -435,7 +435,8 @@ mod tests {
     #[test]
     fn the_rewards_sum_to_the_return_the_env_reports() {
         let mut outcomes = std::collections::BTreeSet::new();
-        // The paper's profile has no kill or win bonus: give them values too.
+        // The paper's profile has no kill or win bonus and no death penalty: give them
+        // values too.
         let bonuses = [
             "reward.kill_bonus=3".to_string(),
             "reward.death_penalty=5".into(),
