@@ -71,6 +71,12 @@ pub struct PerceptionConfig {
     pub noise_sigma: f32,
     /// Adds the robot's own reload state as an extra observation feature.
     pub obs_reload: bool,
+    /// Adds the episode's elapsed share (step / `world.episode_steps`, on the robot's
+    /// own row) as an extra observation feature, after the reload feature: the time
+    /// limit makes a decision's value depend on the time left, which the paper's
+    /// observation does not show. Absent in configs written before it existed: false.
+    #[serde(default)]
+    pub obs_time: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -836,10 +836,11 @@ impl Env {
         let n = self.world.n();
         let rows = 2 * n;
         let nf = obs_features(&self.world);
+        let elapsed = self.step as f32 / self.world.cfg().world.episode_steps.max(1) as f32;
         obs.obs.resize(n * rows * nf, 0.0);
         for i in 0..n {
             let slice = &mut obs.obs[i * rows * nf..(i + 1) * rows * nf];
-            perception::observe(&self.world, i, &mut self.rng, slice);
+            perception::observe(&self.world, i, elapsed, &mut self.rng, slice);
         }
         obs.state.resize(rows * STATE_FEATURES, 0.0);
         perception::global_state(&self.world, &mut obs.state);

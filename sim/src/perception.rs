@@ -65,7 +65,8 @@ impl Perception {
 
 /// Features per observation row for this config.
 pub fn obs_features(world: &World) -> usize {
-    BASE_FEATURES + usize::from(world.cfg().perception.obs_reload)
+    let p = &world.cfg().perception;
+    BASE_FEATURES + usize::from(p.obs_reload) + usize::from(p.obs_time)
 }
 
 /// Order of the rows of robot `i`'s observation: self, allies by index, enemies by index.
@@ -79,8 +80,9 @@ pub fn row_order(world: &World, i: usize) -> impl Iterator<Item = usize> + '_ {
 
 /// Writes robot `i`'s observation matrix (I rows x n_f features, row-major) into `out`.
 /// Rows that `i` does not see are zero. Positions and velocities are in i's body frame,
-/// scaled by rho_o and v_max.
-pub fn observe(world: &World, i: usize, rng: &mut impl Rng, out: &mut [f32]) {
+/// scaled by rho_o and v_max. `elapsed` is the episode's elapsed share (step /
+/// episode_steps), written on the robot's own row with `perception.obs_time`.
+pub fn observe(world: &World, i: usize, elapsed: f32, rng: &mut impl Rng, out: &mut [f32]) {
     let cfg = world.cfg();
     let nf = obs_features(world);
     let me = &world.robots[i];
@@ -122,6 +124,9 @@ pub fn observe(world: &World, i: usize, rng: &mut impl Rng, out: &mut [f32]) {
             } else {
                 me.reload as f32 / cfg.combat.k_r as f32
             };
+        }
+        if cfg.perception.obs_time && j == i {
+            f[BASE_FEATURES + usize::from(cfg.perception.obs_reload)] = elapsed;
         }
     }
 }

@@ -223,6 +223,49 @@ fn kills_pay_the_kill_bonus_and_deaths_cost_the_death_penalty() {
     assert_eq!((paper.kill_bonus, paper.death_penalty), (0.0, 0.0));
 }
 
+/// `perception.obs_time` adds one feature, the episode's elapsed share, on the robot's
+/// own row after the reload feature; every other feature and the trajectory are those
+/// of the game without it.
+#[test]
+fn the_elapsed_share_is_an_observation_feature_only_when_asked() {
+    let layout = Layout {
+        blue: vec![pose(-4.0, 0.0, 0.0), pose(-4.0, 3.0, 0.0)],
+        red: vec![pose(4.0, 0.0, 0.5), pose(4.0, 3.0, -0.5)],
+    };
+    let with = ["perception.obs_reload=true", "perception.obs_time=true"];
+    let timed = scenario(open_map(40.0, 20.0), 2, &with);
+    let plain = scenario(open_map(40.0, 20.0), 2, &with[..1]);
+    let (mut a, mut b) = (
+        env(&timed, Control::Idle, Control::Expert, &layout),
+        env(&plain, Control::Idle, Control::Expert, &layout),
+    );
+    let (nf, rows) = (a.obs_features(), 4);
+    assert_eq!((nf, b.obs_features()), (10, 9));
+    let steps = timed.cfg.world.episode_steps as f32;
+    let mut checked = 0;
+    for k in 0..40u32 {
+        let (oa, ob) = (a.observation().clone(), b.observation().clone());
+        for row in 0..2 * rows {
+            let fa = &oa.obs[row * nf..(row + 1) * nf];
+            let fb = &ob.obs[row * (nf - 1)..(row + 1) * (nf - 1)];
+            assert_eq!(&fa[..nf - 1], fb, "step {k}, row {row}");
+            // Rows 0 and 4 are the two robots' own rows.
+            let want = if row % rows == 0 {
+                k as f32 / steps
+            } else {
+                0.0
+            };
+            assert_eq!(fa[nf - 1], want, "step {k}, row {row}");
+            checked += 1;
+        }
+        assert_eq!(oa.state, ob.state);
+        a.step(&[]).unwrap();
+        b.step(&[]).unwrap();
+    }
+    assert_eq!(checked, 40 * 8);
+    assert!(!GameConfig::paper().perception.obs_time, "off by default");
+}
+
 /// Mirroring a layout (x -> -x, heading -> pi - heading) and swapping the teams' roles
 /// gives the mirrored battle: the expert has no team or index preference.
 #[test]
