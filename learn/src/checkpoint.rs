@@ -157,6 +157,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<Trainer, LearnError> {
     let env = spec.env(&scenario)?;
     let dims = spec.dims(&scenario)?;
     let mut learner = Learner::new(spec.learn.clone(), dims, device, spec.seed);
+    learner.rule = spec.rule_view()?;
     learner.nets = load_module(learner.nets, &dir.join("nets.bpk"))?;
     learner.target = load_module(learner.target, &dir.join("target.bpk"))?.no_grad();
     let optim = dir.join("optim.bin");

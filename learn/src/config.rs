@@ -442,6 +442,16 @@ pub struct TrainConfig {
     /// actions regressed on the playouts' (`lookahead`). Absent before it existed: 1.
     #[serde(default = "default_lookahead_weight")]
     pub lookahead_weight: f32,
+    /// Weight of the rule margin loss (0: none): DQfD's large-margin term with the
+    /// distilled early-escape rule as the demonstrator, on the escape decision only
+    /// (`learner`, step 6). Needs `perception.obs_time`, since the rule reads the
+    /// time. Absent in checkpoints written before it existed: 0.
+    #[serde(default)]
+    pub rule_weight: f32,
+    /// The margin of the rule loss, in the learner's units (reward x `reward_scale`).
+    /// Absent before it existed: 0.8.
+    #[serde(default = "default_rule_margin")]
+    pub rule_margin: f32,
     pub reward_scale: f32,
     pub buffer_episodes: usize,
     /// Absent in checkpoints written before it existed: the expert.
@@ -464,6 +474,10 @@ fn default_lr_end_share() -> f64 {
 
 fn default_lookahead_weight() -> f32 {
     1.0
+}
+
+fn default_rule_margin() -> f32 {
+    0.8
 }
 
 fn default_eval_episodes() -> u64 {
@@ -586,6 +600,16 @@ impl Validate for LearnConfig {
             1000.0,
             false,
         )?;
+        check_range("train.rule_weight", t.rule_weight, 0.0, 1000.0, false)?;
+        check_range("train.rule_margin", t.rule_margin, 0.0, 1000.0, true)?;
+        if t.rule_weight > 0.0 && self.method.timing == Timing::Primitive {
+            return Err(ConfigError::Invalid {
+                key: "train.rule_weight".into(),
+                message: "the rule decides between macro-actions: it needs timing event or \
+                          sync, not primitive"
+                    .into(),
+            });
+        }
         check_range("train.reward_scale", t.reward_scale, 0.0, 1000.0, true)?;
         check_range(
             "train.buffer_episodes",

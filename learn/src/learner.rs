@@ -32,9 +32,18 @@
 //!    playouts value always chase's continuation, not the learned policy's, so they
 //!    tell which action is better, and the TD losses keep the level.
 //!
+//! 6. The rule margin loss (`train.rule_weight` > 0): DQfD's large-margin term
+//!    (Hester et al. 2018) with the distilled early-escape rule as the demonstrator,
+//!    on the one choice where the rule differs from always chase: at a trained point
+//!    where an agent decided with escape and another action available, E is the
+//!    rule's side ({escape}, or every other available action) and the loss is
+//!    max(0, max_{a not in E} Q_a + margin - max_{a in E} Q_a) ([`rule_sides`]). The
+//!    rule is read from the agent's observation ([`RuleView`]); which enemy to chase
+//!    or ally to support stays the TD losses' alone.
+//!
 //! Loss = mean TD error^2 of Q_tot + w x mean per-agent TD error^2 plus
-//! w_la x mean lookahead error^2; with mixer `none` (independent learners) the
-//! per-agent terms alone.
+//! w_la x mean lookahead error^2 plus w_rule x mean rule margin; with mixer `none`
+//! (independent learners) the per-agent terms alone.
 
 use crate::buffer::Batch;
 use crate::config::{LearnConfig, Mixer, TargetUpdate};
@@ -44,6 +53,8 @@ use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use std::collections::HashMap;
+use swarm_sim::yardstick::EarlyRule;
+use swarm_sim::MacroAction;
 
 /// The networks of a method, as one module (one optimiser, one checkpoint).
 #[derive(Module, Debug)]
@@ -69,7 +80,22 @@ pub struct TrainStats {
     pub agent_loss: f32,
     /// The lookahead loss (0 when the batch holds no lookahead targets).
     pub lookahead_loss: f32,
+    /// The rule margin loss (0 when off or no decision of the batch has both sides).
+    pub rule_loss: f32,
     pub grad_norm: f32,
+}
+
+/// How the learner reads the rule margin's demonstrator from an agent's observation:
+/// the rule, and where the elapsed share is (`perception.obs_time`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RuleView {
+    pub rule: EarlyRule,
+    /// Features per observation row (n_f).
+    pub obs_features: usize,
+    /// Index of the elapsed-share feature in an observation row.
+    pub time_feature: usize,
+    /// `world.episode_steps`: the elapsed share times this is the step.
+    pub episode_steps: u32,
 }
 
 pub struct Learner {
@@ -86,6 +112,9 @@ pub struct Learner {
     /// The learning rate of the next updates: `train.lr` until the trainer sets the
     /// episode's rate of its schedule (`train.lr_end_share`).
     pub lr: f64,
+    /// The rule margin's view of the observation; set by the trainer when
+    /// `train.rule_weight` > 0 (None: no rule loss).
+    pub rule: Option<RuleView>,
 }
 
 fn floats<const D: usize>(data: &[f32], shape: [usize; D], device: &Device) -> Tensor<D> {
@@ -260,6 +289,46 @@ pub fn lookahead_targets(batch: &Batch) -> Option<(Vec<f32>, Vec<f32>)> {
     any.then_some((target, mask))
 }
 
+/// The two sides of the rule margin over a batch's actions, [b, t+1, n, A] each: the
+/// rule's side E and the other available actions, and [b, t+1, n] the samples that
+/// train (a trained, valid point where the agent is alive, decided, and has escape and
+/// another action available). None when no sample trains.
+pub fn rule_sides(batch: &Batch, view: &RuleView) -> Option<(Vec<bool>, Vec<bool>, Vec<f32>)> {
+    let (b, steps, n, na) = (batch.b, batch.t + 1, batch.n, batch.actions_n);
+    let escape = MacroAction::Escape.index();
+    let mut rule_side = vec![false; b * steps * n * na];
+    let mut other_side = vec![false; b * steps * n * na];
+    let mut sample = vec![0.0f32; b * steps * n];
+    let mut any = false;
+    for s in 0..b {
+        for k in (0..batch.t).filter(|&k| batch.trains(s, k) && batch.valid[s * steps + k]) {
+            for i in 0..n {
+                let ai = (s * steps + k) * n + i;
+                let avail = &batch.avail[ai * na..(ai + 1) * na];
+                let others = avail.iter().enumerate().any(|(a, &ok)| ok && a != escape);
+                if !(batch.decided[ai] && batch.alive[ai] && avail[escape] && others) {
+                    continue;
+                }
+                let obs = &batch.obs[ai * batch.obs_len..(ai + 1) * batch.obs_len];
+                let escapes = view.rule.escapes_observed(
+                    obs,
+                    view.obs_features,
+                    view.time_feature,
+                    view.episode_steps,
+                );
+                for (a, _) in avail.iter().enumerate().filter(|(_, ok)| **ok) {
+                    let on_rule_side = (a == escape) == escapes;
+                    rule_side[ai * na + a] = on_rule_side;
+                    other_side[ai * na + a] = !on_rule_side;
+                }
+                sample[ai] = 1.0;
+                any = true;
+            }
+        }
+    }
+    any.then_some((rule_side, other_side, sample))
+}
+
 impl Learner {
     /// A learner on `device` (gradients are enabled on it here), its networks
     /// initialised from `seed`.
@@ -286,6 +355,7 @@ impl Learner {
             updates: 0,
             skipped_updates: 0,
             lr,
+            rule: None,
         }
     }
 
@@ -543,6 +613,28 @@ impl Learner {
         if let Some(la) = &lookahead_loss {
             loss = loss + la.clone() * tr.lookahead_weight;
         }
+
+        // 6. Rule margin loss: the rule's side of the escape decision above the other by
+        //    the margin.
+        let rule_loss = (tr.rule_weight > 0.0)
+            .then(|| self.rule.as_ref().and_then(|v| rule_sides(batch, v)))
+            .flatten()
+            .map(|(rule_side, other_side, sample)| {
+                let shape = [b, steps, n, na];
+                let best = |side: &[bool]| -> Tensor<3> {
+                    q_all
+                        .clone()
+                        .mask_fill(bools(side, shape, dev).bool_not(), -1e9)
+                        .max_dim(3)
+                        .squeeze_dim::<3>(3)
+                };
+                let sample = floats(&sample, [b, steps, n], dev);
+                let margin = (best(&other_side) + tr.rule_margin - best(&rule_side)).clamp_min(0.0);
+                (margin * sample.clone()).sum() / sample.sum().clamp_min(1.0)
+            });
+        if let Some(rl) = &rule_loss {
+            loss = loss + rl.clone() * tr.rule_weight;
+        }
         let scalar = |x: &Tensor<1>| {
             x.clone()
                 .into_data()
@@ -555,6 +647,7 @@ impl Learner {
             td_loss: td_loss.as_ref().map_or(0.0, scalar),
             agent_loss: scalar(&agent_loss),
             lookahead_loss: lookahead_loss.as_ref().map_or(0.0, scalar),
+            rule_loss: rule_loss.as_ref().map_or(0.0, scalar),
             grad_norm: 0.0,
         };
         (loss, stats)

@@ -21,7 +21,7 @@ use crate::config::{Budget, Experience, LearnConfig, TrainConfig};
 use crate::episode::{play, Acting, EpisodeResult};
 use crate::error::LearnError;
 use crate::eval::{evaluate, EvalReport, LayoutKind, Seeds};
-use crate::learner::Learner;
+use crate::learner::{Learner, RuleView};
 use crate::lookahead::Lookahead;
 use crate::nets::Dims;
 use crate::policy::Policy;
@@ -32,6 +32,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use swarm_sim::batch::episode_seed;
 use swarm_sim::perception::STATE_FEATURES;
+use swarm_sim::yardstick::EarlyRule;
 use swarm_sim::{Control, Env, EnvOptions, GameConfig, Layout, Map, Recording, Scenario};
 
 /// Everything that defines a run, resolved.
@@ -91,7 +92,7 @@ impl RunSpec {
         let sc = crate::lowlevel::attach(swarm_sim::scenario_from(
             scenario, profile, None, &game_set,
         )?)?;
-        Ok(RunSpec {
+        let spec = RunSpec {
             method: method.to_string(),
             scenario: scenario.to_string(),
             n: sc.n,
@@ -100,7 +101,35 @@ impl RunSpec {
             game: sc.cfg.clone(),
             map: sc.map.clone(),
             learn,
-        })
+        };
+        spec.rule_view()?; // refuses a rule loss that cannot read its rule
+        Ok(spec)
+    }
+
+    /// How the learner reads the rule margin's demonstrator from an observation; None
+    /// when `train.rule_weight` is 0. The rule escapes only early in the episode, so
+    /// the observation must show the time (`perception.obs_time`).
+    pub fn rule_view(&self) -> Result<Option<RuleView>, LearnError> {
+        if self.learn.train.rule_weight == 0.0 {
+            return Ok(None);
+        }
+        let p = &self.game.perception;
+        if !p.obs_time {
+            return Err(swarm_sim::ConfigError::Invalid {
+                key: "train.rule_weight".into(),
+                message: "the rule escapes only early in the episode, so the agents must see \
+                          the time: set perception.obs_time = true"
+                    .into(),
+            }
+            .into());
+        }
+        let time_feature = swarm_sim::perception::BASE_FEATURES + usize::from(p.obs_reload);
+        Ok(Some(RuleView {
+            rule: EarlyRule::default(),
+            obs_features: time_feature + 1,
+            time_feature,
+            episode_steps: self.game.world.episode_steps,
+        }))
     }
 
     /// The run's scenario, with the learned low level loaded when its game config says
@@ -288,7 +317,8 @@ impl Trainer {
         }
         let env = spec.env(&scenario)?;
         let dims = spec.dims(&scenario)?;
-        let learner = Learner::new(spec.learn.clone(), dims, device, spec.seed);
+        let mut learner = Learner::new(spec.learn.clone(), dims, device, spec.seed);
+        learner.rule = spec.rule_view()?;
         let layout = if spec.learn.train.fixed_layout {
             Some(swarm_sim::env::draw_layout(&scenario, spec.seed)?)
         } else {

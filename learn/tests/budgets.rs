@@ -36,6 +36,8 @@ fn learning_md_schedule() -> TrainConfig {
         agent_loss_weight: 1.0,
         lookahead_share: 0.0,
         lookahead_weight: 1.0,
+        rule_weight: 0.0,
+        rule_margin: 0.8,
         reward_scale: 0.1,
         buffer_episodes: 5000,
         opponent: Opponent::Expert,

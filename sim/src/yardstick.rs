@@ -93,6 +93,33 @@ impl EarlyRule {
         step <= self.steps && aim > self.aim
     }
 
+    /// Whether the rule escapes, read from an agent's observation matrix alone (rows
+    /// of `nf` features, as `perception::observe` writes them with
+    /// `perception.obs_time`): the step from the elapsed share at feature
+    /// `time_feature` of the self row (times `episode_steps`), the aim from the
+    /// nearest seen enemy row's body-frame position. With noise-free positions this is
+    /// [`EarlyRule::escapes`] on the world: everything the rule needs is observed.
+    pub fn escapes_observed(
+        &self,
+        obs: &[f32],
+        nf: usize,
+        time_feature: usize,
+        episode_steps: u32,
+    ) -> bool {
+        let Some(me) = obs.get(..nf) else {
+            return false;
+        };
+        let step = (me.get(time_feature).copied().unwrap_or(0.0) * episode_steps as f32).round();
+        let mut nearest: Option<(f32, f32)> = None;
+        for row in obs.chunks_exact(nf).skip(1).filter(|r| r[7] == 1.0) {
+            let d = (row[0] * row[0] + row[1] * row[1]).sqrt();
+            if nearest.is_none_or(|(best, _)| d < best) {
+                nearest = Some((d, row[0] / d.max(1e-6)));
+            }
+        }
+        self.escapes(step as u32, nearest.map_or(0.0, |(_, aim)| aim))
+    }
+
     /// The macro-action of agent `i` deciding at step `step` of `world` among `avail`.
     pub fn choose(
         &self,

@@ -202,6 +202,55 @@ fn the_rule_escapes_exactly_where_its_condition_holds() {
     }
 }
 
+/// The rule read from an agent's observation (`perception.obs_time`) decides as the
+/// rule on the world at every decision of 10 V8 episodes, with and without the reload
+/// feature before the time feature.
+#[test]
+fn the_rule_read_from_the_observation_is_the_rule_on_the_world() {
+    let rule = EarlyRule::default();
+    for (sets, time_feature) in [
+        (vec!["perception.obs_time=true".to_string()], 8),
+        (
+            vec![
+                "perception.obs_time=true".to_string(),
+                "perception.obs_reload=true".to_string(),
+            ],
+            9,
+        ),
+    ] {
+        let sc = scenario_from("v8", "paper", None, &sets).unwrap();
+        let mut env = env(&sc);
+        let (nf, rows) = (env.obs_features(), 2 * sc.n);
+        assert_eq!(nf, time_feature + 1);
+        let k = sc.cfg.world.episode_steps;
+        let (mut escapes, mut chases) = (0, 0);
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+        for seed in protocol_seeds(0, 10, 1) {
+            let mut obs = env.reset(seed).unwrap();
+            loop {
+                for i in (0..sc.n).filter(|&i| obs.must_decide[i]) {
+                    let world = env.world();
+                    let want = rule.escapes(env.steps(), aim(world, i));
+                    let o = &obs.obs[i * rows * nf..(i + 1) * rows * nf];
+                    let got = rule.escapes_observed(o, nf, time_feature, k);
+                    assert_eq!(got, want, "seed {seed}, step {}, agent {i}", env.steps());
+                    *if want { &mut escapes } else { &mut chases } += 1;
+                }
+                let decisions = Yardstick::Rule(rule).decide(&env, &obs, &mut rng);
+                let out = env.step(&decisions).unwrap();
+                if out.done {
+                    break;
+                }
+                obs = out.observation;
+            }
+        }
+        assert!(
+            escapes > 0 && chases > 0,
+            "{escapes} escapes, {chases} chases"
+        );
+    }
+}
+
 #[test]
 fn a_rule_that_never_holds_is_always_chase() {
     let sc = v4();

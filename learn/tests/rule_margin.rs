@@ -1,0 +1,136 @@
+//! The rule margin loss end to end: its sides split each escape decision's available
+//! actions by the rule read from the observation, a checkpoint keeps its view, the
+//! loss trains the Q values to the rule's side of that decision, and configs it could
+//! not read are refused.
+
+use burn::prelude::*;
+use swarm_learn::learner::rule_sides;
+use swarm_learn::{RunSpec, Trainer};
+use swarm_sim::MacroAction;
+
+mod common;
+use common::{temp, tiny};
+
+fn trainer(extra: &[&str]) -> Trainer {
+    let base = [
+        "macro_actions.targeted=true",
+        "perception.obs_time=true",
+        "train.episodes=3",
+        "world.episode_steps=300",
+    ];
+    let sets = tiny(&[&base[..], extra].concat());
+    let spec = RunSpec::new("ours", "v4", "paper", 5, &sets).unwrap();
+    Trainer::new(spec, &Device::flex()).unwrap()
+}
+
+#[test]
+fn the_rule_sides_split_escape_decisions_and_the_loss_trains_the_q_values_to_them() {
+    let mut t = trainer(&["train.rule_weight=1"]);
+    let view = t.learner.rule.expect("a rule view with rule_weight > 0");
+    assert_eq!((view.obs_features, view.time_feature), (9, 8));
+    for _ in 0..3 {
+        t.train_episode().unwrap();
+    }
+
+    // On many batches: every training sample is a decision with escape and another
+    // action available, whose available actions the two sides split, escape alone on
+    // one of them; both of the rule's answers occur.
+    let na = t.learner.dims.actions;
+    let escape = MacroAction::Escape.index();
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2);
+    let (mut escapes, mut chases) = (0, 0);
+    let mut kept = None;
+    for _ in 0..40 {
+        let batch = t.buffer.sample(8, 3, &mut rng).unwrap();
+        let Some((rule, other, sample)) = rule_sides(&batch, &view) else {
+            continue;
+        };
+        for (ai, _) in sample.iter().enumerate().filter(|(_, &s)| s == 1.0) {
+            let avail = &batch.avail[ai * na..(ai + 1) * na];
+            assert!(batch.decided[ai] && batch.alive[ai] && avail[escape]);
+            for a in 0..na {
+                assert_eq!(rule[ai * na + a] || other[ai * na + a], avail[a]);
+                assert!(!(rule[ai * na + a] && other[ai * na + a]));
+            }
+            let escape_is_rule = rule[ai * na + escape];
+            let alone = (0..na)
+                .filter(|&a| a != escape)
+                .all(|a| !avail[a] || rule[ai * na + a] != escape_is_rule);
+            assert!(alone, "escape shares its side");
+            *if escape_is_rule {
+                &mut escapes
+            } else {
+                &mut chases
+            } += 1;
+        }
+        kept.get_or_insert(batch);
+    }
+    assert!(
+        escapes > 0 && chases > 0,
+        "{escapes} escapes, {chases} chases"
+    );
+
+    // A checkpoint keeps the view.
+    let dir = temp("rule-margin");
+    t.save(&dir).unwrap();
+    let back = Trainer::resume(&dir, &Device::flex()).unwrap();
+    assert_eq!(back.learner.rule, t.learner.rule);
+    std::fs::remove_dir_all(dir).ok();
+
+    // The loss holds its term, and updates on one batch shrink it.
+    let batch = kept.expect("a batch with rule samples");
+    let stats = t.learner.loss(&batch).1;
+    let sum = stats.td_loss + stats.agent_loss + stats.rule_loss;
+    assert!(
+        (stats.loss - sum).abs() <= 1e-4 * sum.abs().max(1.0),
+        "{stats:?}"
+    );
+    let first = stats.rule_loss;
+    assert!(first > 0.0, "{first}");
+    for _ in 0..60 {
+        t.learner.train_step(&batch);
+    }
+    let last = t.learner.loss(&batch).1.rule_loss;
+    assert!(last < 0.5 * first, "{first} -> {last}");
+}
+
+#[test]
+fn without_a_weight_there_is_no_rule_loss_and_the_run_is_unchanged() {
+    let run = |extra: &[&str]| {
+        let mut t = trainer(extra);
+        assert!(t.learner.rule.is_none());
+        (0..2)
+            .map(|_| {
+                let m = t.train_episode().unwrap();
+                (m.ret, m.loss, m.decisions)
+            })
+            .collect::<Vec<_>>()
+    };
+    // The margin alone changes nothing.
+    assert_eq!(run(&[]), run(&["train.rule_margin=3"]));
+}
+
+#[test]
+fn a_rule_loss_that_cannot_read_its_rule_is_refused() {
+    let refuse = |method: &str, sets: &[&str]| {
+        RunSpec::new(method, "v4", "paper", 1, &tiny(sets))
+            .unwrap_err()
+            .to_string()
+    };
+    // The rule needs the time in the observation.
+    let err = refuse("ours", &["train.rule_weight=1"]);
+    assert!(
+        err.contains("train.rule_weight") && err.contains("perception.obs_time"),
+        "{err}"
+    );
+    // And macro-actions to choose between.
+    let err = refuse(
+        "smarl",
+        &["train.rule_weight=1", "perception.obs_time=true"],
+    );
+    assert!(err.contains("train.rule_weight"), "{err}");
+    for bad in ["train.rule_weight=-1", "train.rule_margin=0"] {
+        let key = bad.split('=').next().unwrap();
+        assert!(refuse("ours", &[bad]).contains(key), "{bad}");
+    }
+}
