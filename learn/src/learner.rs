@@ -34,12 +34,14 @@
 //!
 //! 6. The rule margin loss (`train.rule_weight` > 0): DQfD's large-margin term
 //!    (Hester et al. 2018) with the distilled early-escape rule as the demonstrator,
-//!    on the one choice where the rule differs from always chase: at a trained point
-//!    where an agent decided with escape and another action available, E is the
-//!    rule's side ({escape}, or every other available action) and the loss is
-//!    max(0, max_{a not in E} Q_a + margin - max_{a in E} Q_a) ([`rule_sides`]). The
-//!    rule is read from the agent's observation ([`RuleView`]); which enemy to chase
-//!    or ally to support stays the TD losses' alone.
+//!    on the one choice where the rule differs from always chase, and only where the
+//!    rule escapes: at a trained point where an agent decided with escape and
+//!    another action available and the rule escapes, the loss is
+//!    max(0, max_{a != escape} Q_a + margin - Q_escape) ([`rule_sides`]). Where the
+//!    rule chases, the TD losses decide alone: a margin there too (measured first)
+//!    taught "never escape", as the rule chases in 98 % of such decisions. The rule
+//!    is read from the agent's observation ([`RuleView`]); which enemy to chase or
+//!    ally to support stays the TD losses' alone.
 //!
 //! Loss = mean TD error^2 of Q_tot + w x mean per-agent TD error^2 plus
 //! w_la x mean lookahead error^2 plus w_rule x mean rule margin; with mixer `none`
@@ -290,9 +292,9 @@ pub fn lookahead_targets(batch: &Batch) -> Option<(Vec<f32>, Vec<f32>)> {
 }
 
 /// The two sides of the rule margin over a batch's actions, [b, t+1, n, A] each: the
-/// rule's side E and the other available actions, and [b, t+1, n] the samples that
-/// train (a trained, valid point where the agent is alive, decided, and has escape and
-/// another action available). None when no sample trains.
+/// rule's side (escape) and the other available actions, and [b, t+1, n] the samples
+/// that train: a trained, valid point where the agent is alive, decided, has escape
+/// and another action available, and the rule escapes. None when no sample trains.
 pub fn rule_sides(batch: &Batch, view: &RuleView) -> Option<(Vec<bool>, Vec<bool>, Vec<f32>)> {
     let (b, steps, n, na) = (batch.b, batch.t + 1, batch.n, batch.actions_n);
     let escape = MacroAction::Escape.index();
@@ -316,10 +318,12 @@ pub fn rule_sides(batch: &Batch, view: &RuleView) -> Option<(Vec<bool>, Vec<bool
                     view.time_feature,
                     view.episode_steps,
                 );
+                if !escapes {
+                    continue;
+                }
                 for (a, _) in avail.iter().enumerate().filter(|(_, ok)| **ok) {
-                    let on_rule_side = (a == escape) == escapes;
-                    rule_side[ai * na + a] = on_rule_side;
-                    other_side[ai * na + a] = !on_rule_side;
+                    rule_side[ai * na + a] = a == escape;
+                    other_side[ai * na + a] = a != escape;
                 }
                 sample[ai] = 1.0;
                 any = true;
@@ -614,8 +618,8 @@ impl Learner {
             loss = loss + la.clone() * tr.lookahead_weight;
         }
 
-        // 6. Rule margin loss: the rule's side of the escape decision above the other by
-        //    the margin.
+        // 6. Rule margin loss: where the rule escapes, escape above every other action
+        //    by the margin.
         let rule_loss = (tr.rule_weight > 0.0)
             .then(|| self.rule.as_ref().and_then(|v| rule_sides(batch, v)))
             .flatten()

@@ -1,7 +1,6 @@
-//! The rule margin loss end to end: its sides split each escape decision's available
-//! actions by the rule read from the observation, a checkpoint keeps its view, the
-//! loss trains the Q values to the rule's side of that decision, and configs it could
-//! not read are refused.
+//! The rule margin loss end to end: it trains exactly the decisions where the rule,
+//! read from the observation, escapes, a checkpoint keeps its view, the loss trains
+//! escape above the other actions there, and configs it could not read are refused.
 
 use burn::prelude::*;
 use swarm_learn::learner::rule_sides;
@@ -24,7 +23,7 @@ fn trainer(extra: &[&str]) -> Trainer {
 }
 
 #[test]
-fn the_rule_sides_split_escape_decisions_and_the_loss_trains_the_q_values_to_them() {
+fn the_rule_margin_trains_escape_where_the_rule_escapes() {
     let mut t = trainer(&["train.rule_weight=1"]);
     let view = t.learner.rule.expect("a rule view with rule_weight > 0");
     assert_eq!((view.obs_features, view.time_feature), (9, 8));
@@ -32,38 +31,50 @@ fn the_rule_sides_split_escape_decisions_and_the_loss_trains_the_q_values_to_the
         t.train_episode().unwrap();
     }
 
-    // On many batches: every training sample is a decision with escape and another
-    // action available, whose available actions the two sides split, escape alone on
-    // one of them; both of the rule's answers occur.
+    // On many batches: the training samples are exactly the decisions with escape and
+    // another action available where the rule, read from the observation, escapes;
+    // escape alone is on the rule's side, every other available action on the other.
     let na = t.learner.dims.actions;
+    let nf = t.learner.dims.obs_features;
     let escape = MacroAction::Escape.index();
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2);
     let (mut escapes, mut chases) = (0, 0);
     let mut kept = None;
     for _ in 0..40 {
         let batch = t.buffer.sample(8, 3, &mut rng).unwrap();
-        let Some((rule, other, sample)) = rule_sides(&batch, &view) else {
-            continue;
-        };
-        for (ai, _) in sample.iter().enumerate().filter(|(_, &s)| s == 1.0) {
+        let sides = rule_sides(&batch, &view);
+        for (ai, &alive) in batch.alive.iter().enumerate() {
+            let (s, k) = (ai / batch.n / (batch.t + 1), ai / batch.n % (batch.t + 1));
             let avail = &batch.avail[ai * na..(ai + 1) * na];
-            assert!(batch.decided[ai] && batch.alive[ai] && avail[escape]);
-            for a in 0..na {
-                assert_eq!(rule[ai * na + a] || other[ai * na + a], avail[a]);
-                assert!(!(rule[ai * na + a] && other[ai * na + a]));
+            let choice = avail.iter().enumerate().any(|(a, &ok)| ok && a != escape);
+            let trained = batch.trains(s, k) && k < batch.t && batch.valid[s * (batch.t + 1) + k];
+            if !(trained && alive && batch.decided[ai] && avail[escape] && choice) {
+                if let Some((_, _, sample)) = &sides {
+                    assert_eq!(sample[ai], 0.0);
+                }
+                continue;
             }
-            let escape_is_rule = rule[ai * na + escape];
-            let alone = (0..na)
-                .filter(|&a| a != escape)
-                .all(|a| !avail[a] || rule[ai * na + a] != escape_is_rule);
-            assert!(alone, "escape shares its side");
-            *if escape_is_rule {
-                &mut escapes
+            let obs = &batch.obs[ai * batch.obs_len..(ai + 1) * batch.obs_len];
+            let rule_escapes = view.rule.escapes_observed(obs, nf, 8, 300);
+            let Some((rule, other, sample)) = &sides else {
+                assert!(!rule_escapes);
+                chases += 1;
+                continue;
+            };
+            assert_eq!(sample[ai] == 1.0, rule_escapes);
+            if rule_escapes {
+                for a in 0..na {
+                    assert_eq!(rule[ai * na + a], a == escape);
+                    assert_eq!(other[ai * na + a], avail[a] && a != escape);
+                }
+                escapes += 1;
             } else {
-                &mut chases
-            } += 1;
+                chases += 1;
+            }
         }
-        kept.get_or_insert(batch);
+        if sides.is_some() {
+            kept.get_or_insert(batch);
+        }
     }
     assert!(
         escapes > 0 && chases > 0,
