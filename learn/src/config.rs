@@ -443,8 +443,8 @@ pub struct TrainConfig {
     #[serde(default = "default_lookahead_weight")]
     pub lookahead_weight: f32,
     /// Weight of the rule margin loss (0: none): DQfD's large-margin term with the
-    /// distilled early-escape rule as the demonstrator, on the decisions where the
-    /// rule escapes (`learner`, step 6). Needs `perception.obs_time`, since the rule reads the
+    /// distilled early-escape rule as the demonstrator, on the escape decision, the
+    /// rule's escapes and chases weighing half each (`learner`, step 6). Needs `perception.obs_time`, since the rule reads the
     /// time. Absent in checkpoints written before it existed: 0.
     #[serde(default)]
     pub rule_weight: f32,

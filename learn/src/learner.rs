@@ -34,14 +34,15 @@
 //!
 //! 6. The rule margin loss (`train.rule_weight` > 0): DQfD's large-margin term
 //!    (Hester et al. 2018) with the distilled early-escape rule as the demonstrator,
-//!    on the one choice where the rule differs from always chase, and only where the
-//!    rule escapes: at a trained point where an agent decided with escape and
-//!    another action available and the rule escapes, the loss is
-//!    max(0, max_{a != escape} Q_a + margin - Q_escape) ([`rule_sides`]). Where the
-//!    rule chases, the TD losses decide alone: a margin there too (measured first)
-//!    taught "never escape", as the rule chases in 98 % of such decisions. The rule
-//!    is read from the agent's observation ([`RuleView`]); which enemy to chase or
-//!    ally to support stays the TD losses' alone.
+//!    on the one choice where the rule differs from always chase: at a trained point
+//!    where an agent decided with escape and another action available, E is the
+//!    rule's side ({escape}, or every other available action) and the loss is
+//!    max(0, max_{a not in E} Q_a + margin - max_{a in E} Q_a) ([`rule_sides`]).
+//!    The rule chases in 98 % of these decisions, so its escapes and its chases
+//!    weigh half each: unweighted, the margin taught never to escape, and on the
+//!    escapes alone, to escape three times as often as the rule. The rule is read
+//!    from the agent's observation ([`RuleView`]); which enemy to chase or ally to
+//!    support stays the TD losses' alone.
 //!
 //! Loss = mean TD error^2 of Q_tot + w x mean per-agent TD error^2 plus
 //! w_la x mean lookahead error^2 plus w_rule x mean rule margin; with mixer `none`
@@ -291,17 +292,37 @@ pub fn lookahead_targets(batch: &Batch) -> Option<(Vec<f32>, Vec<f32>)> {
     any.then_some((target, mask))
 }
 
-/// The two sides of the rule margin over a batch's actions, [b, t+1, n, A] each: the
-/// rule's side (escape) and the other available actions, and [b, t+1, n] the samples
-/// that train: a trained, valid point where the agent is alive, decided, has escape
-/// and another action available, and the rule escapes. None when no sample trains.
-pub fn rule_sides(batch: &Batch, view: &RuleView) -> Option<(Vec<bool>, Vec<bool>, Vec<f32>)> {
+/// The rule margin's samples of a batch: the trained, valid points where an agent is
+/// alive, decided, and has escape and another action available.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RuleSides {
+    /// [b, t+1, n, A]: the rule's side of each sample (escape where the rule escapes,
+    /// every other available action where it chases).
+    pub rule: Vec<bool>,
+    /// [b, t+1, n, A]: the other available actions.
+    pub other: Vec<bool>,
+    /// [b, t+1, n]: each sample's weight, 0 where none. The rule escapes and chases
+    /// weigh half each, spread evenly within each: it chases in 98 % of these
+    /// decisions, and unweighted the margin teaches never to escape. The weights sum
+    /// to 1.
+    pub weight: Vec<f32>,
+    /// Samples where the rule escapes and where it chases.
+    pub escapes: usize,
+    pub chases: usize,
+}
+
+/// The rule margin's sides of a batch; None when it has no sample.
+pub fn rule_sides(batch: &Batch, view: &RuleView) -> Option<RuleSides> {
     let (b, steps, n, na) = (batch.b, batch.t + 1, batch.n, batch.actions_n);
     let escape = MacroAction::Escape.index();
-    let mut rule_side = vec![false; b * steps * n * na];
-    let mut other_side = vec![false; b * steps * n * na];
-    let mut sample = vec![0.0f32; b * steps * n];
-    let mut any = false;
+    let mut out = RuleSides {
+        rule: vec![false; b * steps * n * na],
+        other: vec![false; b * steps * n * na],
+        weight: vec![0.0; b * steps * n],
+        escapes: 0,
+        chases: 0,
+    };
+    let mut label = vec![None; b * steps * n];
     for s in 0..b {
         for k in (0..batch.t).filter(|&k| batch.trains(s, k) && batch.valid[s * steps + k]) {
             for i in 0..n {
@@ -318,19 +339,36 @@ pub fn rule_sides(batch: &Batch, view: &RuleView) -> Option<(Vec<bool>, Vec<bool
                     view.time_feature,
                     view.episode_steps,
                 );
-                if !escapes {
-                    continue;
-                }
                 for (a, _) in avail.iter().enumerate().filter(|(_, ok)| **ok) {
-                    rule_side[ai * na + a] = a == escape;
-                    other_side[ai * na + a] = a != escape;
+                    out.rule[ai * na + a] = (a == escape) == escapes;
+                    out.other[ai * na + a] = (a == escape) != escapes;
                 }
-                sample[ai] = 1.0;
-                any = true;
+                *if escapes {
+                    &mut out.escapes
+                } else {
+                    &mut out.chases
+                } += 1;
+                label[ai] = Some(escapes);
             }
         }
     }
-    any.then_some((rule_side, other_side, sample))
+    let share = |count: usize, other: usize| match (count, other) {
+        (0, _) => 0.0,
+        (c, 0) => 1.0 / c as f32,
+        (c, _) => 0.5 / c as f32,
+    };
+    let (w_escape, w_chase) = (
+        share(out.escapes, out.chases),
+        share(out.chases, out.escapes),
+    );
+    for (w, l) in out.weight.iter_mut().zip(&label) {
+        *w = match l {
+            Some(true) => w_escape,
+            Some(false) => w_chase,
+            None => 0.0,
+        };
+    }
+    (out.escapes + out.chases > 0).then_some(out)
 }
 
 impl Learner {
@@ -618,12 +656,12 @@ impl Learner {
             loss = loss + la.clone() * tr.lookahead_weight;
         }
 
-        // 6. Rule margin loss: where the rule escapes, escape above every other action
-        //    by the margin.
+        // 6. Rule margin loss: the rule's side of each escape decision above the other
+        //    by the margin, the rule's escapes and chases weighing half each.
         let rule_loss = (tr.rule_weight > 0.0)
             .then(|| self.rule.as_ref().and_then(|v| rule_sides(batch, v)))
             .flatten()
-            .map(|(rule_side, other_side, sample)| {
+            .map(|sides| {
                 let shape = [b, steps, n, na];
                 let best = |side: &[bool]| -> Tensor<3> {
                     q_all
@@ -632,9 +670,10 @@ impl Learner {
                         .max_dim(3)
                         .squeeze_dim::<3>(3)
                 };
-                let sample = floats(&sample, [b, steps, n], dev);
-                let margin = (best(&other_side) + tr.rule_margin - best(&rule_side)).clamp_min(0.0);
-                (margin * sample.clone()).sum() / sample.sum().clamp_min(1.0)
+                let weight = floats(&sides.weight, [b, steps, n], dev);
+                let margin =
+                    (best(&sides.other) + tr.rule_margin - best(&sides.rule)).clamp_min(0.0);
+                (margin * weight).sum()
             });
         if let Some(rl) = &rule_loss {
             loss = loss + rl.clone() * tr.rule_weight;

@@ -1,6 +1,7 @@
-//! The rule margin loss end to end: it trains exactly the decisions where the rule,
-//! read from the observation, escapes, a checkpoint keeps its view, the loss trains
-//! escape above the other actions there, and configs it could not read are refused.
+//! The rule margin loss end to end: its sides split each escape decision's available
+//! actions by the rule read from the observation, the rule's escapes and chases weigh
+//! half each, a checkpoint keeps its view, the loss trains the Q values to the rule's
+//! side, and configs it could not read are refused.
 
 use burn::prelude::*;
 use swarm_learn::learner::rule_sides;
@@ -23,7 +24,7 @@ fn trainer(extra: &[&str]) -> Trainer {
 }
 
 #[test]
-fn the_rule_margin_trains_escape_where_the_rule_escapes() {
+fn the_rule_sides_split_escape_decisions_and_the_loss_trains_the_q_values_to_them() {
     let mut t = trainer(&["train.rule_weight=1"]);
     let view = t.learner.rule.expect("a rule view with rule_weight > 0");
     assert_eq!((view.obs_features, view.time_feature), (9, 8));
@@ -31,53 +32,70 @@ fn the_rule_margin_trains_escape_where_the_rule_escapes() {
         t.train_episode().unwrap();
     }
 
-    // On many batches: the training samples are exactly the decisions with escape and
-    // another action available where the rule, read from the observation, escapes;
-    // escape alone is on the rule's side, every other available action on the other.
+    // On many batches: the samples are exactly the decisions with escape and another
+    // action available; the rule's side is escape where the rule, read from the
+    // observation, escapes and every other available action where it chases; its
+    // escapes and its chases weigh half each.
     let na = t.learner.dims.actions;
     let nf = t.learner.dims.obs_features;
     let escape = MacroAction::Escape.index();
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2);
-    let (mut escapes, mut chases) = (0, 0);
+    let (mut escapes, mut chases, mut both) = (0, 0, 0);
     let mut kept = None;
     for _ in 0..40 {
         let batch = t.buffer.sample(8, 3, &mut rng).unwrap();
         let sides = rule_sides(&batch, &view);
+        let (mut e, mut c) = (0, 0);
         for (ai, &alive) in batch.alive.iter().enumerate() {
             let (s, k) = (ai / batch.n / (batch.t + 1), ai / batch.n % (batch.t + 1));
             let avail = &batch.avail[ai * na..(ai + 1) * na];
             let choice = avail.iter().enumerate().any(|(a, &ok)| ok && a != escape);
             let trained = batch.trains(s, k) && k < batch.t && batch.valid[s * (batch.t + 1) + k];
-            if !(trained && alive && batch.decided[ai] && avail[escape] && choice) {
-                if let Some((_, _, sample)) = &sides {
-                    assert_eq!(sample[ai], 0.0);
-                }
+            let sample = trained && alive && batch.decided[ai] && avail[escape] && choice;
+            let Some(sides) = &sides else {
+                assert!(!sample);
+                continue;
+            };
+            if !sample {
+                assert_eq!(sides.weight[ai], 0.0);
                 continue;
             }
             let obs = &batch.obs[ai * batch.obs_len..(ai + 1) * batch.obs_len];
             let rule_escapes = view.rule.escapes_observed(obs, nf, 8, 300);
-            let Some((rule, other, sample)) = &sides else {
-                assert!(!rule_escapes);
-                chases += 1;
-                continue;
-            };
-            assert_eq!(sample[ai] == 1.0, rule_escapes);
-            if rule_escapes {
-                for a in 0..na {
-                    assert_eq!(rule[ai * na + a], a == escape);
-                    assert_eq!(other[ai * na + a], avail[a] && a != escape);
-                }
-                escapes += 1;
-            } else {
-                chases += 1;
+            for a in 0..na {
+                let on_rule_side = avail[a] && (a == escape) == rule_escapes;
+                assert_eq!(sides.rule[ai * na + a], on_rule_side);
+                assert_eq!(sides.other[ai * na + a], avail[a] && !on_rule_side);
             }
+            assert!(sides.weight[ai] > 0.0);
+            *if rule_escapes { &mut e } else { &mut c } += 1;
         }
-        if sides.is_some() {
+        let Some(sides) = sides else { continue };
+        assert_eq!((sides.escapes, sides.chases), (e, c));
+        let half = |escaping: bool| -> f32 {
+            let mut sum = 0.0;
+            for ai in 0..sides.weight.len() {
+                if sides.weight[ai] > 0.0 && sides.rule[ai * na + escape] == escaping {
+                    sum += sides.weight[ai];
+                }
+            }
+            sum
+        };
+        let (we, wc) = (half(true), half(false));
+        assert!((we + wc - 1.0).abs() < 1e-5, "{we} + {wc}");
+        if e > 0 && c > 0 {
+            assert!(
+                (we - 0.5).abs() < 1e-5 && (wc - 0.5).abs() < 1e-5,
+                "{we}, {wc}"
+            );
+            both += 1;
             kept.get_or_insert(batch);
         }
+        escapes += e;
+        chases += c;
     }
     assert!(
-        escapes > 0 && chases > 0,
+        escapes > 0 && chases > 0 && both > 0,
         "{escapes} escapes, {chases} chases"
     );
 
