@@ -62,10 +62,10 @@ fn the_rule_sides_split_escape_decisions_and_the_loss_trains_the_q_values_to_the
             }
             let obs = &batch.obs[ai * batch.obs_len..(ai + 1) * batch.obs_len];
             let rule_escapes = view.rule.escapes_observed(obs, nf, 8, 300);
-            for a in 0..na {
-                let on_rule_side = avail[a] && (a == escape) == rule_escapes;
+            for (a, &ok) in avail.iter().enumerate() {
+                let on_rule_side = ok && (a == escape) == rule_escapes;
                 assert_eq!(sides.rule[ai * na + a], on_rule_side);
-                assert_eq!(sides.other[ai * na + a], avail[a] && !on_rule_side);
+                assert_eq!(sides.other[ai * na + a], ok && !on_rule_side);
             }
             assert!(sides.weight[ai] > 0.0);
             *if rule_escapes { &mut e } else { &mut c } += 1;
