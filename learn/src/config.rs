@@ -444,8 +444,9 @@ pub struct TrainConfig {
     pub lookahead_weight: f32,
     /// Weight of the rule margin loss (0: none): DQfD's large-margin term with the
     /// distilled early-escape rule as the demonstrator, on the escape decision, the
-    /// rule's escapes and chases weighing half each (`learner`, step 6). Needs `perception.obs_time`, since the rule reads the
-    /// time. Absent in checkpoints written before it existed: 0.
+    /// rule's escapes and chases weighing half each (`learner`, step 6). Needs
+    /// `perception.obs_time`, since the rule reads the time. Absent in checkpoints
+    /// written before it existed: 0.
     #[serde(default)]
     pub rule_weight: f32,
     /// The margin of the rule loss, in the learner's units (reward x `reward_scale`).
@@ -584,15 +585,22 @@ impl Validate for LearnConfig {
             1000.0,
             false,
         )?;
+        // Keys that work on macro-actions, refused when they are on under primitive timing.
+        let macro_only = |on: bool, key: &str, what: &str| {
+            if on && self.method.timing == Timing::Primitive {
+                return Err(ConfigError::Invalid {
+                    key: key.into(),
+                    message: format!("{what}: it needs timing event or sync, not primitive"),
+                });
+            }
+            Ok(())
+        };
         check_range("train.lookahead_share", t.lookahead_share, 0.0, 1.0, false)?;
-        if t.lookahead_share > 0.0 && self.method.timing == Timing::Primitive {
-            return Err(ConfigError::Invalid {
-                key: "train.lookahead_share".into(),
-                message: "the lookahead plays out macro-actions: it needs timing event or \
-                          sync, not primitive"
-                    .into(),
-            });
-        }
+        macro_only(
+            t.lookahead_share > 0.0,
+            "train.lookahead_share",
+            "the lookahead plays out macro-actions",
+        )?;
         check_range(
             "train.lookahead_weight",
             t.lookahead_weight,
@@ -602,14 +610,11 @@ impl Validate for LearnConfig {
         )?;
         check_range("train.rule_weight", t.rule_weight, 0.0, 1000.0, false)?;
         check_range("train.rule_margin", t.rule_margin, 0.0, 1000.0, true)?;
-        if t.rule_weight > 0.0 && self.method.timing == Timing::Primitive {
-            return Err(ConfigError::Invalid {
-                key: "train.rule_weight".into(),
-                message: "the rule decides between macro-actions: it needs timing event or \
-                          sync, not primitive"
-                    .into(),
-            });
-        }
+        macro_only(
+            t.rule_weight > 0.0,
+            "train.rule_weight",
+            "the rule decides between macro-actions",
+        )?;
         check_range("train.reward_scale", t.reward_scale, 0.0, 1000.0, true)?;
         check_range(
             "train.buffer_episodes",

@@ -38,7 +38,7 @@
 //!    where an agent decided with escape and another action available, E is the
 //!    rule's side ({escape}, or every other available action) and the loss is
 //!    max(0, max_{a not in E} Q_a + margin - max_{a in E} Q_a) ([`rule_sides`]).
-//!    The rule chases in 98 % of these decisions, so its escapes and its chases
+//!    The rule chases in at least 98 % of these decisions, so its escapes and its chases
 //!    weigh half each: unweighted, the margin taught never to escape, and on the
 //!    escapes alone, to escape three times as often as the rule. The rule is read
 //!    from the agent's observation ([`RuleView`]); which enemy to chase or ally to
@@ -83,7 +83,8 @@ pub struct TrainStats {
     pub agent_loss: f32,
     /// The lookahead loss (0 when the batch holds no lookahead targets).
     pub lookahead_loss: f32,
-    /// The rule margin loss (0 when off or no decision of the batch has both sides).
+    /// The rule margin loss (0 when off or no decision of the batch has escape and
+    /// another action available).
     pub rule_loss: f32,
     pub grad_norm: f32,
 }
@@ -302,7 +303,7 @@ pub struct RuleSides {
     /// [b, t+1, n, A]: the other available actions.
     pub other: Vec<bool>,
     /// [b, t+1, n]: each sample's weight, 0 where none. The rule escapes and chases
-    /// weigh half each, spread evenly within each: it chases in 98 % of these
+    /// weigh half each, spread evenly within each: it chases in at least 98 % of these
     /// decisions, and unweighted the margin teaches never to escape. The weights sum
     /// to 1.
     pub weight: Vec<f32>,

@@ -113,8 +113,7 @@ impl RunSpec {
         if self.learn.train.rule_weight == 0.0 {
             return Ok(None);
         }
-        let p = &self.game.perception;
-        if !p.obs_time {
+        let Some(time_feature) = swarm_sim::perception::time_feature(&self.game.perception) else {
             return Err(swarm_sim::ConfigError::Invalid {
                 key: "train.rule_weight".into(),
                 message: "the rule escapes only early in the episode, so the agents must see \
@@ -122,8 +121,7 @@ impl RunSpec {
                     .into(),
             }
             .into());
-        }
-        let time_feature = swarm_sim::perception::BASE_FEATURES + usize::from(p.obs_reload);
+        };
         Ok(Some(RuleView {
             rule: EarlyRule::default(),
             obs_features: time_feature + 1,

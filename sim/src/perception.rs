@@ -1,6 +1,7 @@
 //! Perception: who sees whom (range and line of sight, computed once per step),
 //! the observation matrices O_i / Z_i (eq. 7) and the global state S (eq. 8).
 
+use crate::config::PerceptionConfig;
 use crate::state::World;
 use nalgebra::Vector2;
 use rand::Rng;
@@ -69,6 +70,13 @@ pub fn obs_features(world: &World) -> usize {
     BASE_FEATURES + usize::from(p.obs_reload) + usize::from(p.obs_time)
 }
 
+/// Index of the elapsed-share feature in an observation row (`perception.obs_time`),
+/// after the reload feature; None when the time is not observed.
+pub fn time_feature(p: &PerceptionConfig) -> Option<usize> {
+    p.obs_time
+        .then(|| BASE_FEATURES + usize::from(p.obs_reload))
+}
+
 /// Order of the rows of robot `i`'s observation: self, allies by index, enemies by index.
 pub fn row_order(world: &World, i: usize) -> impl Iterator<Item = usize> + '_ {
     let team = world.robots[i].team;
@@ -96,6 +104,7 @@ pub fn observe(world: &World, i: usize, elapsed: f32, rng: &mut impl Rng, out: &
     let inv_rho = 1.0 / cfg.perception.rho_o;
     let inv_v = 1.0 / cfg.robot.v_max;
     let inv_vit = 1.0 / cfg.robot.vitality as f32;
+    let time = time_feature(&cfg.perception);
     for (row, j) in row_order(world, i).enumerate() {
         if j != i && !world.sees(i, j) {
             continue;
@@ -125,8 +134,8 @@ pub fn observe(world: &World, i: usize, elapsed: f32, rng: &mut impl Rng, out: &
                 me.reload as f32 / cfg.combat.k_r as f32
             };
         }
-        if cfg.perception.obs_time && j == i {
-            f[BASE_FEATURES + usize::from(cfg.perception.obs_reload)] = elapsed;
+        if let Some(t) = time.filter(|_| j == i) {
+            f[t] = elapsed;
         }
     }
 }
