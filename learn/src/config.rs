@@ -444,7 +444,8 @@ pub struct TrainConfig {
     pub lookahead_weight: f32,
     /// Weight of the rule margin loss (0: none): DQfD's large-margin term with the
     /// distilled early-escape rule as the demonstrator, on the escape decision, the
-    /// rule's escapes and chases weighing half each (`learner`, step 6). Needs
+    /// rule's escapes weighing `rule_escape_share` of each batch and its chases the
+    /// rest (`learner`, step 6). Needs
     /// `perception.obs_time`, since the rule reads the time. Absent in checkpoints
     /// written before it existed: 0.
     #[serde(default)]
@@ -453,6 +454,11 @@ pub struct TrainConfig {
     /// Absent before it existed: 0.8.
     #[serde(default = "default_rule_margin")]
     pub rule_margin: f32,
+    /// The share of the rule loss's weight in a batch that goes to the decisions where
+    /// the rule escapes; its chases get the rest (1: its escapes only; 0: its chases
+    /// only). Absent before it existed: 0.5.
+    #[serde(default = "default_rule_escape_share")]
+    pub rule_escape_share: f32,
     pub reward_scale: f32,
     pub buffer_episodes: usize,
     /// Absent in checkpoints written before it existed: the expert.
@@ -479,6 +485,10 @@ fn default_lookahead_weight() -> f32 {
 
 fn default_rule_margin() -> f32 {
     0.8
+}
+
+fn default_rule_escape_share() -> f32 {
+    0.5
 }
 
 fn default_eval_episodes() -> u64 {
@@ -610,6 +620,13 @@ impl Validate for LearnConfig {
         )?;
         check_range("train.rule_weight", t.rule_weight, 0.0, 1000.0, false)?;
         check_range("train.rule_margin", t.rule_margin, 0.0, 1000.0, true)?;
+        check_range(
+            "train.rule_escape_share",
+            t.rule_escape_share,
+            0.0,
+            1.0,
+            false,
+        )?;
         macro_only(
             t.rule_weight > 0.0,
             "train.rule_weight",

@@ -38,9 +38,10 @@
 //!    where an agent decided with escape and another action available, E is the
 //!    rule's side ({escape}, or every other available action) and the loss is
 //!    max(0, max_{a not in E} Q_a + margin - max_{a in E} Q_a) ([`rule_sides`]).
-//!    The rule chases in at least 98 % of these decisions, so its escapes and its chases
-//!    weigh half each: unweighted, the margin taught never to escape, and on the
-//!    escapes alone, to escape three times as often as the rule. The rule is read
+//!    The rule chases in at least 98 % of these decisions, so its escapes weigh
+//!    `train.rule_escape_share` of each batch (default half) and its chases the rest:
+//!    unweighted, the margin taught never to escape, and on the escapes alone, to
+//!    escape three times as often as the rule. The rule is read
 //!    from the agent's observation ([`RuleView`]); which enemy to chase or ally to
 //!    support stays the TD losses' alone.
 //!
@@ -100,6 +101,8 @@ pub struct RuleView {
     pub time_feature: usize,
     /// `world.episode_steps`: the elapsed share times this is the step.
     pub episode_steps: u32,
+    /// `train.rule_escape_share`: the batch weight on the rule's escapes.
+    pub escape_share: f32,
 }
 
 pub struct Learner {
@@ -302,10 +305,11 @@ pub struct RuleSides {
     pub rule: Vec<bool>,
     /// [b, t+1, n, A]: the other available actions.
     pub other: Vec<bool>,
-    /// [b, t+1, n]: each sample's weight, 0 where none. The rule escapes and chases
-    /// weigh half each, spread evenly within each: it chases in at least 98 % of these
-    /// decisions, and unweighted the margin teaches never to escape. The weights sum
-    /// to 1.
+    /// [b, t+1, n]: each sample's weight, 0 where none. The rule's escapes weigh
+    /// `escape_share` and its chases the rest, spread evenly within each (a side
+    /// absent from the batch leaves the other its whole weight, unless the other's
+    /// share is 0): the rule chases in at least 98 % of these decisions, and
+    /// unweighted the margin teaches never to escape.
     pub weight: Vec<f32>,
     /// Samples where the rule escapes and where it chases.
     pub escapes: usize,
@@ -353,14 +357,16 @@ pub fn rule_sides(batch: &Batch, view: &RuleView) -> Option<RuleSides> {
             }
         }
     }
-    let share = |count: usize, other: usize| match (count, other) {
+    let share = |count: usize, other: usize, share: f32| match (count, other) {
         (0, _) => 0.0,
+        (_, _) if share == 0.0 => 0.0,
         (c, 0) => 1.0 / c as f32,
-        (c, _) => 0.5 / c as f32,
+        (c, _) => share / c as f32,
     };
+    let s = view.escape_share;
     let (w_escape, w_chase) = (
-        share(out.escapes, out.chases),
-        share(out.chases, out.escapes),
+        share(out.escapes, out.chases, s),
+        share(out.chases, out.escapes, 1.0 - s),
     );
     for (w, l) in out.weight.iter_mut().zip(&label) {
         *w = match l {

@@ -127,6 +127,7 @@ impl RunSpec {
             obs_features: time_feature + 1,
             time_feature,
             episode_steps: self.game.world.episode_steps,
+            escape_share: self.learn.train.rule_escape_share,
         }))
     }
 

@@ -38,6 +38,7 @@ fn learning_md_schedule() -> TrainConfig {
         lookahead_weight: 1.0,
         rule_weight: 0.0,
         rule_margin: 0.8,
+        rule_escape_share: 0.5,
         reward_scale: 0.1,
         buffer_episodes: 5000,
         opponent: Opponent::Expert,

@@ -1,10 +1,10 @@
 //! The rule margin loss end to end: its sides split each escape decision's available
-//! actions by the rule read from the observation, the rule's escapes and chases weigh
-//! half each, a checkpoint keeps its view, the loss trains the Q values to the rule's
-//! side, and configs it could not read are refused.
+//! actions by the rule read from the observation, the rule's escapes weigh the escape
+//! share of a batch and its chases the rest, a checkpoint keeps its view, the loss
+//! trains the Q values to the rule's side, and configs it could not read are refused.
 
 use burn::prelude::*;
-use swarm_learn::learner::rule_sides;
+use swarm_learn::learner::{rule_sides, RuleSides, RuleView};
 use swarm_learn::{RunSpec, Trainer};
 use swarm_sim::MacroAction;
 
@@ -72,16 +72,7 @@ fn the_rule_sides_split_escape_decisions_and_the_loss_trains_the_q_values_to_the
         }
         let Some(sides) = sides else { continue };
         assert_eq!((sides.escapes, sides.chases), (e, c));
-        let half = |escaping: bool| -> f32 {
-            let mut sum = 0.0;
-            for ai in 0..sides.weight.len() {
-                if sides.weight[ai] > 0.0 && sides.rule[ai * na + escape] == escaping {
-                    sum += sides.weight[ai];
-                }
-            }
-            sum
-        };
-        let (we, wc) = (half(true), half(false));
+        let (we, wc) = side_weights(&sides, na);
         assert!((we + wc - 1.0).abs() < 1e-5, "{we} + {wc}");
         if e > 0 && c > 0 {
             assert!(
@@ -123,6 +114,78 @@ fn the_rule_sides_split_escape_decisions_and_the_loss_trains_the_q_values_to_the
     assert!(last < 0.5 * first, "{first} -> {last}");
 }
 
+/// The summed weights of the samples where the rule escapes, and where it chases.
+fn side_weights(sides: &RuleSides, na: usize) -> (f32, f32) {
+    let escape = MacroAction::Escape.index();
+    let (mut we, mut wc) = (0.0, 0.0);
+    for (ai, &w) in sides.weight.iter().enumerate() {
+        if sides.rule[ai * na + escape] {
+            we += w;
+        } else {
+            wc += w;
+        }
+    }
+    (we, wc)
+}
+
+#[test]
+fn the_escape_share_splits_the_weight_between_the_rules_two_answers() {
+    let mut t = trainer(&["train.rule_weight=1", "train.rule_escape_share=0.2"]);
+    let view = t.learner.rule.expect("a rule view");
+    assert_eq!(view.escape_share, 0.2);
+    for _ in 0..3 {
+        t.train_episode().unwrap();
+    }
+    let na = t.learner.dims.actions;
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+    let (mut both, mut one) = (0, 0);
+    for _ in 0..40 {
+        let batch = t.buffer.sample(8, 3, &mut rng).unwrap();
+        for share in [0.2, 0.0, 1.0, 0.5] {
+            let Some(sides) = rule_sides(
+                &batch,
+                &RuleView {
+                    escape_share: share,
+                    ..view
+                },
+            ) else {
+                continue;
+            };
+            let (we, wc) = side_weights(&sides, na);
+            let expect = match (sides.escapes, sides.chases) {
+                // Both answers in the batch: the share and the rest.
+                (e, c) if e > 0 && c > 0 => (share, 1.0 - share),
+                // One: it keeps the whole weight unless its share is 0.
+                (0, _) => (0.0, if share < 1.0 { 1.0 } else { 0.0 }),
+                _ => (if share > 0.0 { 1.0 } else { 0.0 }, 0.0),
+            };
+            assert!(
+                (we - expect.0).abs() < 1e-5 && (wc - expect.1).abs() < 1e-5,
+                "share {share}, {} escapes, {} chases: {we}, {wc}",
+                sides.escapes,
+                sides.chases
+            );
+            // Within an answer the weight is spread evenly.
+            for (ai, &w) in sides.weight.iter().enumerate().filter(|(_, &w)| w > 0.0) {
+                let (total, count) = if sides.rule[ai * na + MacroAction::Escape.index()] {
+                    (we, sides.escapes)
+                } else {
+                    (wc, sides.chases)
+                };
+                assert!((w - total / count as f32).abs() < 1e-6);
+            }
+            if share == 0.2 {
+                if sides.escapes > 0 && sides.chases > 0 {
+                    both += 1;
+                } else {
+                    one += 1;
+                }
+            }
+        }
+    }
+    assert!(both > 0, "{both} batches with both answers, {one} with one");
+}
+
 #[test]
 fn without_a_weight_there_is_no_rule_loss_and_the_run_is_unchanged() {
     let run = |extra: &[&str]| {
@@ -158,7 +221,12 @@ fn a_rule_loss_that_cannot_read_its_rule_is_refused() {
         &["train.rule_weight=1", "perception.obs_time=true"],
     );
     assert!(err.contains("train.rule_weight"), "{err}");
-    for bad in ["train.rule_weight=-1", "train.rule_margin=0"] {
+    for bad in [
+        "train.rule_weight=-1",
+        "train.rule_margin=0",
+        "train.rule_escape_share=1.5",
+        "train.rule_escape_share=-0.1",
+    ] {
         let key = bad.split('=').next().unwrap();
         assert!(refuse("ours", &[bad]).contains(key), "{bad}");
     }
