@@ -445,9 +445,8 @@ pub struct TrainConfig {
     /// Weight of the rule margin loss (0: none): DQfD's large-margin term with the
     /// distilled early-escape rule as the demonstrator, on the escape decision, the
     /// rule's escapes weighing `rule_escape_share` of each batch and its chases the
-    /// rest (`learner`, step 6). Needs
-    /// `perception.obs_time`, since the rule reads the time. Absent in checkpoints
-    /// written before it existed: 0.
+    /// rest (`learner`, step 6). Needs `perception.obs_time`, since the rule reads the
+    /// time. Absent in checkpoints written before it existed: 0.
     #[serde(default)]
     pub rule_weight: f32,
     /// The margin of the rule loss, in the learner's units (reward x `reward_scale`).

@@ -306,8 +306,8 @@ pub struct RuleSides {
     /// [b, t+1, n, A]: the other available actions.
     pub other: Vec<bool>,
     /// [b, t+1, n]: each sample's weight, 0 where none. The rule's escapes weigh
-    /// `escape_share` and its chases the rest, spread evenly within each (a side
-    /// absent from the batch leaves the other its whole weight, unless the other's
+    /// `escape_share` and its chases the rest, spread evenly within each (when one
+    /// answer is absent from the batch, the other gets the whole weight unless its own
     /// share is 0): the rule chases in at least 98 % of these decisions, and
     /// unweighted the margin teaches never to escape.
     pub weight: Vec<f32>,
@@ -357,16 +357,18 @@ pub fn rule_sides(batch: &Batch, view: &RuleView) -> Option<RuleSides> {
             }
         }
     }
-    let share = |count: usize, other: usize, share: f32| match (count, other) {
+    // A sample's weight on one answer: its share over its count, or the whole weight
+    // when the other answer is absent (none at share 0).
+    let per_sample = |count: usize, other: usize, share: f32| match (count, other) {
         (0, _) => 0.0,
-        (_, _) if share == 0.0 => 0.0,
+        _ if share == 0.0 => 0.0,
         (c, 0) => 1.0 / c as f32,
         (c, _) => share / c as f32,
     };
     let s = view.escape_share;
     let (w_escape, w_chase) = (
-        share(out.escapes, out.chases, s),
-        share(out.chases, out.escapes, 1.0 - s),
+        per_sample(out.escapes, out.chases, s),
+        per_sample(out.chases, out.escapes, 1.0 - s),
     );
     for (w, l) in out.weight.iter_mut().zip(&label) {
         *w = match l {
@@ -664,7 +666,7 @@ impl Learner {
         }
 
         // 6. Rule margin loss: the rule's side of each escape decision above the other
-        //    by the margin, the rule's escapes and chases weighing half each.
+        //    by the margin, weighted by `rule_sides` (escape share and the rest).
         let rule_loss = (tr.rule_weight > 0.0)
             .then(|| self.rule.as_ref().and_then(|v| rule_sides(batch, v)))
             .flatten()

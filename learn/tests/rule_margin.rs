@@ -34,8 +34,8 @@ fn the_rule_sides_split_escape_decisions_and_the_loss_trains_the_q_values_to_the
 
     // On many batches: the samples are exactly the decisions with escape and another
     // action available; the rule's side is escape where the rule, read from the
-    // observation, escapes and every other available action where it chases; its
-    // escapes and its chases weigh half each.
+    // observation, escapes and every other available action where it chases; at the
+    // default share its escapes and its chases weigh half each.
     let na = t.learner.dims.actions;
     let nf = t.learner.dims.obs_features;
     let escape = MacroAction::Escape.index();
