@@ -411,6 +411,11 @@ fn train_budget_picks_a_schedule_that_the_run_records() {
     assert_eq!(train["episodes"], 1, "--episodes wins over the budget");
     assert_eq!(train["eval_every"], 7, "--set wins over the budget");
     assert_eq!(train["fixed_layout"], false, "the budget's value");
+    assert_eq!(
+        spec["game"]["macro_actions"]["targeted"], true,
+        "the budget's game value"
+    );
+    assert_eq!(spec["game"]["perception"]["obs_time"], true);
     assert!(
         (train["eps_anneal"].as_f64().unwrap() - 0.5).abs() < 1e-6,
         "long keeps the paper's epsilon schedule"

@@ -669,8 +669,12 @@ async fn a_budget_is_listed_resolved_and_recorded() {
     assert_eq!(names, ["paper", "long"], "{budgets}");
     assert_eq!(budgets[0]["episodes"], 90);
     assert_eq!(budgets[0]["sets"], json!({}), "paper changes no default");
-    assert_eq!(budgets[1]["episodes"], 300);
+    assert_eq!(budgets[1]["episodes"], 600);
     assert_eq!(budgets[1]["sets"]["train.fixed_layout"], false);
+    assert_eq!(
+        budgets[1]["sets"]["macro_actions.targeted"], true,
+        "game keys too"
+    );
     // A run at `long` (no workers: it stays queued) takes the budget's episodes, and
     // its row and config record the budget; an override still wins.
     let (code, run) = post(
@@ -681,7 +685,7 @@ async fn a_budget_is_listed_resolved_and_recorded() {
     )
     .await;
     assert_eq!(code, 201, "{run}");
-    assert_eq!(run["episodes"], 300);
+    assert_eq!(run["episodes"], 600);
     assert_eq!(run["budget"], json!({"name": "long"}));
     let config = c
         .get(s.url(&format!("/api/v1/runs/{}/config", run["id"])))
@@ -693,6 +697,10 @@ async fn a_budget_is_listed_resolved_and_recorded() {
         .unwrap();
     assert!(config.contains("\nbudget = \"long\"\n"), "{config}");
     assert!(config.contains("fixed_layout = false"), "{config}");
+    assert!(
+        config.contains("targeted = true"),
+        "the budget's game key: {config}"
+    );
     assert!(config.contains("eval_every = 5"), "{config}");
     // The object form carries limits beside the name; the default is `paper`.
     let (code, run) = post(
@@ -722,10 +730,10 @@ async fn a_budget_is_listed_resolved_and_recorded() {
     .await;
     assert_eq!(code, 201, "{b}");
     assert_eq!(b["grid"]["budget"], "long");
-    assert_eq!(b["grid"]["episodes"], 300);
+    assert_eq!(b["grid"]["episodes"], 600);
     let (_, cell) = get(&c, &s.url(&format!("/api/v1/runs/{}", b["runs"][0]))).await;
     assert_eq!(cell["budget"], json!({"name": "long"}));
-    assert_eq!(cell["episodes"], 300);
+    assert_eq!(cell["episodes"], 600);
 }
 
 /// (method, path, content type, body) -> (status, code, field).

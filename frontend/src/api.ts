@@ -42,7 +42,7 @@ export interface RunBudget {
   env_steps?: number;
 }
 
-/** A training schedule of `GET /budgets`: the `train.` values its file sets and the episodes it resolves to. */
+/** A training schedule of `GET /budgets`: the values its file sets (`train.` and game keys) and the episodes it resolves to. */
 export interface Budget {
   name: string;
   description: string;

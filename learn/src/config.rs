@@ -3,7 +3,7 @@
 //! A method is a row of four orthogonal components (decision timing, experience,
 //! actor, mixer); a preset names a row. The generic learner reads only the
 //! components, never a preset's name, so a new method is a new row. A budget names a
-//! training schedule (a file of `train.` values, learning.md's "Budgets").
+//! training schedule (a file of config values, learning.md's "Budgets").
 
 use serde::{Deserialize, Serialize};
 use swarm_sim::layers::{check_range, Layers, Validate};
@@ -13,15 +13,21 @@ const DEFAULTS: &str = include_str!("../configs/default.toml");
 const BUDGET_PAPER: &str = include_str!("../configs/budgets/paper.toml");
 const BUDGET_LONG: &str = include_str!("../configs/budgets/long.toml");
 
-/// A named training schedule (learning.md, "Budgets"): a file of plain `train.` values
-/// laid over the defaults and a preset's row, under the `--set` overrides.
+/// The sections of the learning config; every other section of a budget file or an
+/// override is the game config's.
+pub const LEARN_SECTIONS: &[&str] = &["method", "network", "train"];
+
+/// A named training schedule (learning.md, "Budgets"): a file of plain config values
+/// (`train.` keys, and game keys such as `macro_actions.targeted`) laid over the
+/// defaults and a preset's row, under the `--set` overrides.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Budget {
     /// learning.md's schedule (90 episodes), the faithful reproduction: the defaults.
     #[default]
     Paper,
-    /// More experience: 300 episodes on fresh layouts (`configs/budgets/long.toml`).
+    /// The recipe that lifts `ours` to the distilled rule (`configs/budgets/long.toml`):
+    /// 600 episodes on fresh layouts, targeted macro-actions, the time, the rule margin.
     Long,
 }
 
@@ -41,7 +47,10 @@ impl Budget {
     pub fn about(self) -> &'static str {
         match self {
             Budget::Paper => "learning.md's schedule (90 episodes), the faithful reproduction",
-            Budget::Long => "300 episodes on a fresh layout every episode, for more experience",
+            Budget::Long => {
+                "600 episodes of 4 updates on fresh layouts, with targeted macro-actions, \
+                 the time in the observation and the rule margin (weight 3)"
+            }
         }
     }
 
@@ -53,31 +62,63 @@ impl Budget {
         }
     }
 
-    /// The training section this budget resolves to (budgets set only `train.` keys,
-    /// so it is the same under every preset).
+    /// The training section this budget resolves to under `ours` (a row that cannot
+    /// take one of its keys keeps its own value there: [`Components::takes`]).
     pub fn train(self) -> Result<TrainConfig, ConfigError> {
         Ok(LearnConfig::load_with("ours", self, &[])?.train)
     }
 
-    /// The values this budget's file sets, as `{"train.KEY": value}`
-    /// (`paper`: none).
-    pub fn sets(self) -> Result<serde_json::Map<String, serde_json::Value>, ConfigError> {
-        let invalid = |message: String| ConfigError::Invalid {
+    /// Every value this budget's file sets, as `("section.KEY", value)` in file order.
+    fn entries(self) -> Result<Vec<(String, toml::Value)>, ConfigError> {
+        let file: toml::Table = self.toml().parse().map_err(|e| ConfigError::Invalid {
             key: "budget".into(),
-            message,
-        };
-        let file: toml::Table = self
-            .toml()
-            .parse()
-            .map_err(|e| invalid(format!("{}.toml: {e}", self.name())))?;
-        let mut out = serde_json::Map::new();
-        for (section, table) in &file {
+            message: format!("{}.toml: {e}", self.name()),
+        })?;
+        let mut out = Vec::new();
+        for (section, table) in file {
             for (key, value) in table.as_table().into_iter().flatten() {
-                let v = serde_json::to_value(value).map_err(|e| invalid(e.to_string()))?;
-                out.insert(format!("{section}.{key}"), v);
+                out.push((format!("{section}.{key}"), value.clone()));
             }
         }
         Ok(out)
+    }
+
+    /// The values this budget's file sets, as `{"section.KEY": value}` (`paper`: none).
+    pub fn sets(self) -> Result<serde_json::Map<String, serde_json::Value>, ConfigError> {
+        let mut out = serde_json::Map::new();
+        for (key, value) in self.entries()? {
+            let v = serde_json::to_value(&value).map_err(|e| ConfigError::Invalid {
+                key: "budget".into(),
+                message: e.to_string(),
+            })?;
+            out.insert(key, v);
+        }
+        Ok(out)
+    }
+
+    /// What this budget sets for a row, split into the learning config's values (a
+    /// TOML document of its sections) and the game config's (`section.KEY=value`
+    /// assignments), less the keys the row cannot take ([`Components::takes`]).
+    pub fn for_row(self, row: &Components) -> Result<(String, Vec<String>), ConfigError> {
+        let mut learn = toml::Table::new();
+        let mut game = Vec::new();
+        for (key, value) in self.entries()? {
+            if !row.takes(&key) {
+                continue;
+            }
+            let (section, name) = key.split_once('.').expect("entries are section.KEY");
+            if LEARN_SECTIONS.contains(&section) {
+                learn
+                    .entry(section)
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                    .as_table_mut()
+                    .expect("a section")
+                    .insert(name.to_string(), value);
+            } else {
+                game.push(format!("{key}={value}"));
+            }
+        }
+        Ok((toml::to_string(&learn).expect("a table serialises"), game))
     }
 
     /// The budget of a name, or an error that lists the names.
@@ -286,7 +327,30 @@ pub fn component_name<T: Serialize>(value: &T) -> String {
         .unwrap_or_default()
 }
 
+/// The `train.` keys that work on macro-actions: refused, when on, under primitive
+/// timing, and left out of a budget for such a row.
+const MACRO_ONLY_KEYS: &[&str] = &[
+    "train.lookahead_share",
+    "train.lookahead_weight",
+    "train.rule_weight",
+    "train.rule_margin",
+    "train.rule_escape_share",
+];
+
 impl Components {
+    /// Whether this row can take a budget's `key` (`section.KEY`): the keys of the
+    /// macro level are not a primitive-timing row's, and targeted macro-actions read
+    /// their Q from the Transformer actor's entity tokens. A budget's key the row
+    /// cannot take leaves the row's own value.
+    pub fn takes(&self, key: &str) -> bool {
+        let macro_level = self.timing != Timing::Primitive;
+        match key {
+            k if MACRO_ONLY_KEYS.contains(&k) => macro_level,
+            "macro_actions.targeted" => macro_level && self.actor == Actor::Transformer,
+            _ => true,
+        }
+    }
+
     /// The preset this row is, if any.
     pub fn preset(&self) -> Option<&'static str> {
         PRESETS.iter().find(|(_, c)| c == self).map(|(n, _)| *n)
@@ -510,8 +574,9 @@ impl LearnConfig {
         Self::load_with(preset, Budget::Paper, overrides)
     }
 
-    /// The defaults, then a preset's components, then a budget's file, then the
-    /// `key=value` overrides (which win).
+    /// The defaults, then a preset's components, then a budget's learning values for
+    /// that row, then the `key=value` overrides (which win). The budget's game values
+    /// are [`Budget::for_row`]'s, applied by [`crate::RunSpec::with_budget`].
     pub fn load_with(
         preset: &str,
         budget: Budget,
@@ -531,7 +596,8 @@ impl LearnConfig {
         let mut layers = Layers::from_str(DEFAULTS, "learn defaults")?;
         let row = toml::to_string(&components).expect("components serialise");
         layers.overlay_str(&format!("[method]\n{row}"), &format!("preset {preset}"))?;
-        layers.overlay_str(budget.toml(), &format!("budget {}", budget.name()))?;
+        let (budget_learn, _) = budget.for_row(&components)?;
+        layers.overlay_str(&budget_learn, &format!("budget {}", budget.name()))?;
         for a in overrides {
             layers.set(a)?;
         }

@@ -17,7 +17,7 @@
 
 use crate::buffer::ReplayBuffer;
 use crate::checkpoint;
-use crate::config::{Budget, Experience, LearnConfig, TrainConfig};
+use crate::config::{Budget, Experience, LearnConfig, TrainConfig, LEARN_SECTIONS};
 use crate::episode::{play, Acting, EpisodeResult};
 use crate::error::LearnError;
 use crate::eval::{evaluate, EvalReport, LayoutKind, Seeds};
@@ -65,8 +65,8 @@ impl RunSpec {
         Self::with_budget(method, scenario, profile, Budget::Paper, seed, overrides)
     }
 
-    /// [`RunSpec::new`] at a budget: its file is laid over the preset's row, under the
-    /// learning overrides.
+    /// [`RunSpec::new`] at a budget: its file's values for the preset's row (learning
+    /// and game, [`Budget::for_row`]) are laid over the row, under the overrides.
     pub fn with_budget(
         method: &str,
         scenario: &str,
@@ -75,18 +75,19 @@ impl RunSpec {
         seed: u64,
         overrides: &[String],
     ) -> Result<Self, LearnError> {
-        let learn_sections = ["method", "network", "train"];
-        let (learn_set, game_set): (Vec<String>, Vec<String>) =
+        let (learn_set, user_game_set): (Vec<String>, Vec<String>) =
             overrides.iter().cloned().partition(|o| {
-                learn_sections
+                LEARN_SECTIONS
                     .iter()
                     .any(|s| o.starts_with(&format!("{s}.")) || o.starts_with(&format!("{s}=")))
             });
         let learn = LearnConfig::load_with(method, budget, &learn_set)?;
-        let mut game_set = game_set;
-        // The method's decision timing is the game's macro-action timing.
+        // The method's decision timing is the game's macro-action timing; then the
+        // budget's game values for this row; then the overrides, which win.
         let timing = learn.method.timing.game_name();
-        game_set.insert(0, format!("macro_actions.timing={timing}"));
+        let mut game_set = vec![format!("macro_actions.timing={timing}")];
+        game_set.extend(budget.for_row(&learn.method)?.1);
+        game_set.extend(user_game_set);
         // Loading the learned low level here refuses a bad pilot folder when the run
         // is specified (CLI, API, batch), not when a worker starts it.
         let sc = crate::lowlevel::attach(swarm_sim::scenario_from(
@@ -103,7 +104,23 @@ impl RunSpec {
             learn,
         };
         spec.rule_view()?; // refuses a rule loss that cannot read its rule
+        spec.refuse_targeted_without_tokens()?;
         Ok(spec)
+    }
+
+    /// Targeted macro-actions read each target's Q from the Transformer actor's entity
+    /// token, so a row without that actor or without a macro level cannot take them.
+    fn refuse_targeted_without_tokens(&self) -> Result<(), LearnError> {
+        if self.game.macro_actions.targeted && !self.learn.method.takes("macro_actions.targeted") {
+            return Err(swarm_sim::ConfigError::Invalid {
+                key: "macro_actions.targeted".into(),
+                message: "targeted macro-actions need the Transformer actor and a macro \
+                          level (method.actor = \"transformer\", timing event or sync)"
+                    .into(),
+            }
+            .into());
+        }
+        Ok(())
     }
 
     /// How the learner reads the rule margin's demonstrator from an observation; None
@@ -162,18 +179,7 @@ impl RunSpec {
         let env = Env::new(scenario.clone(), EnvOptions::default())?;
         let targeted = scenario.cfg.macro_actions.targeted;
         let method = &self.learn.method;
-        if targeted
-            && (method.actor != crate::config::Actor::Transformer
-                || method.timing == crate::config::Timing::Primitive)
-        {
-            return Err(swarm_sim::ConfigError::Invalid {
-                key: "macro_actions.targeted".into(),
-                message: "targeted macro-actions need the Transformer actor and a macro \
-                          level (method.actor = \"transformer\", timing event or sync)"
-                    .into(),
-            }
-            .into());
-        }
+        self.refuse_targeted_without_tokens()?;
         let actions = match method.timing {
             crate::config::Timing::Primitive => scenario.cfg.macro_actions.primitive_count(),
             _ if targeted => swarm_sim::N_MACRO + scenario.rows(),

@@ -4,8 +4,8 @@
 //! existed read back as `paper`.
 
 use swarm_learn::config::{
-    budget_names, Budget, LearnConfig, Opponent, SequenceStart, TargetUpdate, TrainConfig, BUDGETS,
-    PRESETS,
+    budget_names, Actor, Budget, LearnConfig, Opponent, SequenceStart, TargetUpdate, Timing,
+    TrainConfig, BUDGETS, LEARN_SECTIONS, PRESETS,
 };
 use swarm_learn::eval::Seeds;
 use swarm_learn::experiment::Grid;
@@ -49,12 +49,14 @@ fn learning_md_schedule() -> TrainConfig {
     }
 }
 
-/// What `learn/configs/budgets/long.toml` documents.
+/// What `learn/configs/budgets/long.toml` documents (its `train.` values).
 fn long_schedule() -> TrainConfig {
     TrainConfig {
-        episodes: 300,
+        episodes: 600,
         fixed_layout: false,
-        eval_every: 30,
+        updates_per_episode: 4,
+        eval_every: 60,
+        rule_weight: 3.0,
         ..learning_md_schedule()
     }
 }
@@ -80,13 +82,94 @@ fn long_resolves_to_its_documented_values_on_every_preset() {
     for (name, components) in PRESETS {
         let long = LearnConfig::load_with(name, Budget::Long, &[]).unwrap();
         let paper = LearnConfig::load(name, &[]).unwrap();
-        assert_eq!(long.train, long_schedule(), "{name}");
+        // The rule margin is the macro level's: SMARL keeps its own (none).
+        let expected = match components.timing {
+            Timing::Primitive => TrainConfig {
+                rule_weight: 0.0,
+                ..long_schedule()
+            },
+            _ => long_schedule(),
+        };
+        assert_eq!(long.train, expected, "{name}");
         assert_eq!(long.method, *components, "{name}: the preset's row is kept");
         assert_eq!(
             long.network, paper.network,
-            "{name}: only train. keys change"
+            "{name}: no network. key changes"
         );
     }
+}
+
+/// `long`'s game values reach the run's game config, for the rows that can take them:
+/// the time for every row, targeted macro-actions for the rows with the Transformer
+/// actor and a macro level; every other game value is the profile's.
+#[test]
+fn long_sets_its_game_keys_on_the_rows_that_take_them() {
+    for (name, components) in PRESETS {
+        let paper = RunSpec::new(name, "v4", "paper", 0, &[]).unwrap();
+        let long = RunSpec::with_budget(name, "v4", "paper", Budget::Long, 0, &[]).unwrap();
+        let tokens =
+            components.actor == Actor::Transformer && components.timing != Timing::Primitive;
+        assert_eq!(long.game.macro_actions.targeted, tokens, "{name}");
+        assert!(long.game.perception.obs_time, "{name}");
+        assert!(!paper.game.macro_actions.targeted && !paper.game.perception.obs_time);
+        let mut game = long.game.clone();
+        game.macro_actions.targeted = false;
+        game.perception.obs_time = false;
+        assert_eq!(game, paper.game, "{name}: only long's game keys change");
+        // The run really trains with them: its actions include the targeted ones.
+        let dims = long.dims(&long.scenario().unwrap()).unwrap();
+        assert_eq!(dims.targeted, tokens, "{name}");
+    }
+    // An override beats the budget's game value too.
+    let off = [
+        "perception.obs_time=false".to_string(),
+        "train.rule_weight=0".to_string(),
+    ];
+    let spec = RunSpec::with_budget("ours", "v4", "paper", Budget::Long, 0, &off).unwrap();
+    assert!(!spec.game.perception.obs_time && spec.game.macro_actions.targeted);
+    // Without the time the budget's rule margin is refused, by the key that needs it.
+    let e = RunSpec::with_budget("ours", "v4", "paper", Budget::Long, 0, &off[..1])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("train.rule_weight") && e.contains("obs_time"),
+        "{e}"
+    );
+    // Targeted actions asked for by hand on a row without entity tokens are refused
+    // when the run is specified, not when it starts.
+    let e = RunSpec::new(
+        "fd_hmarl",
+        "v4",
+        "paper",
+        0,
+        &["macro_actions.targeted=true".into()],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("macro_actions.targeted") && e.contains("Transformer"),
+        "{e}"
+    );
+}
+
+/// Which budget keys a row takes ([`Components::takes`]).
+#[test]
+fn a_row_takes_the_keys_of_its_own_levels() {
+    let row = |name: &str| PRESETS.iter().find(|(n, _)| *n == name).unwrap().1;
+    for key in [
+        "train.episodes",
+        "train.fixed_layout",
+        "perception.obs_time",
+    ] {
+        assert!(PRESETS.iter().all(|(_, c)| c.takes(key)), "{key}");
+    }
+    assert!(row("ours").takes("train.rule_weight") && row("ours").takes("macro_actions.targeted"));
+    assert!(
+        !row("smarl").takes("train.rule_weight") && !row("smarl").takes("macro_actions.targeted")
+    );
+    assert!(row("fd_hmarl").takes("train.rule_weight"));
+    assert!(!row("fd_hmarl").takes("macro_actions.targeted"));
+    assert!(!row("fc_hmarl").takes("macro_actions.targeted"));
 }
 
 #[test]
@@ -119,20 +202,20 @@ fn a_set_override_beats_the_budget() {
     .unwrap();
     assert_eq!(spec.budget, Budget::Long);
     assert_eq!(spec.learn.train.eval_every, 5);
-    assert_eq!(spec.learn.train.episodes, 300);
+    assert_eq!(spec.learn.train.episodes, 600);
 }
 
 #[test]
-fn budget_files_hold_only_train_keys() {
+fn budget_files_hold_train_and_game_sections_only() {
     for b in BUDGETS {
         let table: toml::Table = b.toml().parse().unwrap();
-        let sections: Vec<&String> = table.keys().collect();
-        assert_eq!(
-            sections,
-            ["train"],
-            "{}: plain values under train.",
-            b.name()
-        );
+        for section in table.keys() {
+            assert!(
+                !["method", "network"].contains(&section.as_str()),
+                "{}: a budget is a schedule, not a method or a network ({section})",
+                b.name()
+            );
+        }
     }
 }
 
@@ -182,8 +265,8 @@ fn specs_and_grids_from_before_budgets_read_as_paper() {
     assert_eq!(old.budget, Budget::Paper);
 }
 
-/// The README's budget table (`| `train.KEY` | paper | long | meaning |`) states every
-/// key `long.toml` sets, with the values both budgets resolve to.
+/// The README's budget table (`| `section.KEY` | paper | long | meaning |`) states
+/// every key `long.toml` sets, with the values both budgets resolve to for `ours`.
 #[test]
 fn the_readme_table_matches_the_budget_files() {
     let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
@@ -192,35 +275,44 @@ fn the_readme_table_matches_the_budget_files() {
         .split("\n### Budgets\n")
         .nth(1)
         .expect("README.md has a `### Budgets` section");
-    let paper = toml::Value::try_from(LearnConfig::load("ours", &[]).unwrap()).unwrap();
-    let long =
-        toml::Value::try_from(LearnConfig::load_with("ours", Budget::Long, &[]).unwrap()).unwrap();
+    // A resolved run spec as one TOML table: the learning sections and the game's.
+    let resolved = |budget: Budget| {
+        let spec = RunSpec::with_budget("ours", "v4", "paper", budget, 0, &[]).unwrap();
+        let mut all = toml::Value::try_from(&spec.game).unwrap();
+        let learn = toml::Value::try_from(&spec.learn).unwrap();
+        for s in LEARN_SECTIONS {
+            all.as_table_mut()
+                .unwrap()
+                .insert(s.to_string(), learn[s].clone());
+        }
+        all
+    };
+    let (paper, long) = (resolved(Budget::Paper), resolved(Budget::Long));
     let mut keys = Vec::new();
     for line in section.lines().take_while(|l| !l.starts_with('#')) {
-        let Some(rest) = line.strip_prefix("| `train.") else {
+        let Some(rest) = line.strip_prefix("| `") else {
             continue;
         };
         let cells: Vec<&str> = rest.split('|').map(str::trim).collect();
         let key = cells[0].trim_end_matches('`');
+        let Some((sec, name)) = key.split_once('.') else {
+            continue;
+        };
         let cell = |i: usize| -> toml::Value {
             let t: toml::Table = format!("v = {}", cells[i]).parse().unwrap();
             t["v"].clone()
         };
-        let resolved = |v: &toml::Value| v["train"][key].clone();
+        let at = |v: &toml::Value| v[sec][name].clone();
         // f32 values widen to f64 on the way to TOML (0.3 -> 0.30000001...).
         let same = |a: toml::Value, b: toml::Value| match (a.as_float(), b.as_float()) {
             (Some(x), Some(y)) => (x - y).abs() < 1e-6,
             _ => a == b,
         };
-        assert!(
-            same(cell(1), resolved(&paper)),
-            "README: paper's train.{key}"
-        );
-        assert!(same(cell(2), resolved(&long)), "README: long's train.{key}");
+        assert!(same(cell(1), at(&paper)), "README: paper's {key}");
+        assert!(same(cell(2), at(&long)), "README: long's {key}");
         keys.push(key.to_string());
     }
-    let file: toml::Table = Budget::Long.toml().parse().unwrap();
-    let mut in_file: Vec<String> = file["train"].as_table().unwrap().keys().cloned().collect();
+    let mut in_file: Vec<String> = Budget::Long.sets().unwrap().keys().cloned().collect();
     in_file.sort();
     keys.sort();
     assert_eq!(

@@ -26,7 +26,7 @@ pub async fn presets() -> Json<Vec<Value>> {
 }
 
 /// The training budgets (learning.md, "Budgets"): each one's name, description, the
-/// `train.` values its file sets and the training episodes it resolves to.
+/// values its file sets (`train.` and game keys) and the training episodes it resolves to.
 #[utoipa::path(get, path = "/api/v1/budgets", tag = "catalog", responses((status = 200, body = Object)))]
 pub async fn budgets() -> ApiResult<Json<Vec<Value>>> {
     let mut out = Vec::new();
