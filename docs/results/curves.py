@@ -25,20 +25,27 @@ ARMS = {  # file stem -> (label, colour)
     "targeted-long1000": ("ours, targeted", "#1e3a8a"),
     "targeted-long600u4": ("ours, targeted", "#0891b2"),
     "targeted-long2000u4": ("ours, targeted", "#0e7490"),
+    "budget-long": ("ours", "#ea580c"),
 }
 # Targeted schedules, in legend order: file stem -> (episodes, updates per episode).
-# The two budgets first; then the `long` schedule run past its 300 episodes.
+# The paper's budget first; then more episodes on fresh layouts (`long300` is the
+# file stem `long`, budget `long` until 2026-12-24).
 SCHEDULES = {"paper": (90, 8), "long": (300, 8), "long1000": (1000, 8),
              "long600u4": (600, 4), "long2000u4": (2000, 4)}
+# Budget `long` (learn/configs/budgets/long.toml): the 600 x 4 targeted schedule with
+# the time and the rule margin at weight 3; arm -> (file stem, training episodes).
+RECIPES = {"budget-long": ("epyc512-targeted-time-rule3-600u4", 600)}
 
 
 def budget_label(arm):
-    """`paper` / `long` budget, or the `long` schedule run to more episodes."""
+    """The budget, or the schedule of episodes and updates."""
+    if arm == "budget-long":
+        return "long budget (600 x 4, targeted, time, rule margin)"
     budget = arm.split("-")[1]
-    if budget in ("paper", "long"):
-        return f"{budget} budget"
+    if budget == "paper":
+        return "paper budget"
     episodes, updates = SCHEDULES[budget]
-    return f"long schedule, {episodes:,} episodes x {updates} updates"
+    return f"fresh layouts, {episodes:,} episodes x {updates} updates"
 
 
 def protocol_points():
@@ -56,6 +63,11 @@ def protocol_points():
                 w = [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
                 if w:
                     rows.append((scale, f"{arm}-{budget}", episodes, w))
+        for arm, (stem, episodes) in RECIPES.items():
+            path = os.path.join(RUNS, f"{stem}-{scale}.jsonl")
+            if os.path.exists(path):
+                w = [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
+                rows.append((scale, arm, episodes, w))
     return rows
 
 
@@ -75,6 +87,13 @@ def validation_rows():
             for r in csv.DictReader(open(path)):
                 by_ep.setdefault(int(r["episode"]), []).append(float(r["win_rate"]))
             out += [(scale, arm, e, v) for e, v in sorted(by_ep.items())]
+        for arm, (stem, _) in RECIPES.items():
+            path = os.path.join(RUNS, f"{stem}-{scale}.validation.csv")
+            if os.path.exists(path):
+                by_ep = {}
+                for r in csv.DictReader(open(path)):
+                    by_ep.setdefault(int(r["episode"]), []).append(float(r["win_rate"]))
+                out += [(scale, arm, e, v) for e, v in sorted(by_ep.items())]
     return out
 
 
