@@ -596,7 +596,13 @@ impl LearnConfig {
         let mut layers = Layers::from_str(DEFAULTS, "learn defaults")?;
         let row = toml::to_string(&components).expect("components serialise");
         layers.overlay_str(&format!("[method]\n{row}"), &format!("preset {preset}"))?;
-        let (budget_learn, _) = budget.for_row(&components)?;
+        // The budget's file is filtered by the row the overrides leave (`method.` keys
+        // may change the preset's): the same row `RunSpec::with_budget` filters by.
+        let row = match budget {
+            Budget::Paper => components,
+            _ => Self::load_with(preset, Budget::Paper, overrides)?.method,
+        };
+        let (budget_learn, _) = budget.for_row(&row)?;
         layers.overlay_str(&budget_learn, &format!("budget {}", budget.name()))?;
         for a in overrides {
             layers.set(a)?;

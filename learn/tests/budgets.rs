@@ -135,6 +135,15 @@ fn long_sets_its_game_keys_on_the_rows_that_take_them() {
         e.contains("train.rule_weight") && e.contains("obs_time"),
         "{e}"
     );
+    // A row changed by an override takes the budget's keys as that row: `ours` made
+    // primitive trains without the rule margin and the targeted actions.
+    let primitive = [
+        "method.timing=primitive".to_string(),
+        "method.experience=per_step".to_string(),
+    ];
+    let spec = RunSpec::with_budget("ours", "v4", "paper", Budget::Long, 0, &primitive).unwrap();
+    assert_eq!(spec.learn.train.rule_weight, 0.0);
+    assert!(!spec.game.macro_actions.targeted && spec.game.perception.obs_time);
     // Targeted actions asked for by hand on a row without entity tokens are refused
     // when the run is specified, not when it starts.
     let e = RunSpec::new(
