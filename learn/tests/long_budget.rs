@@ -1,10 +1,10 @@
 //! Budget `long` beats budget `paper` on a small setting: V8 against the red expert
 //! with a narrow network (token width 32 instead of 64), the same seed, each budget's
 //! file as it is. Both policies are then evaluated greedily on the same 200 fresh
-//! layouts, held out from training and from the protocol's. Measured on 2 seeds
-//! (docs/results/learning.md, "Budget `long`"), `long` won 44.5 and 47.5 % of these
-//! layouts and `paper` 30.0 and 36.5 %; the test asks for 4 points, under a third of
-//! the seed-0 gap. The two trainings run on two threads: 393 s on 2 cores.
+//! layouts, held out from training and from the protocol's. Measured on 4 seeds
+//! (docs/results/learning.md, "Budget `long`"), `long` won 15-29 more of them than
+//! `paper` (seed 0: 89 against 60); the test asks for 8. The two trainings run on two
+//! threads: 393 s on 2 cores.
 
 use burn::prelude::*;
 use swarm_learn::config::Budget;
