@@ -28,8 +28,8 @@ ARMS = {  # file stem -> (label, colour)
     "budget-long": ("ours", "#ea580c"),
 }
 # Targeted schedules, in legend order: file stem -> (episodes, updates per episode).
-# The paper's budget first; then more episodes on fresh layouts (`long300` is the
-# file stem `long`, budget `long` until 2026-12-24).
+# The paper's budget first; then more episodes on fresh layouts (`long`, 300 x 8,
+# was budget `long` until 2026-12-24; its files keep the name).
 SCHEDULES = {"paper": (90, 8), "long": (300, 8), "long1000": (1000, 8),
              "long600u4": (600, 4), "long2000u4": (2000, 4)}
 # Budget `long` (learn/configs/budgets/long.toml): the 600 x 4 targeted schedule with
@@ -48,6 +48,21 @@ def budget_label(arm):
     return f"fresh layouts, {episodes:,} episodes x {updates} updates"
 
 
+def run_win_rates(path):
+    """The protocol win rate of each run in a runs file (one JSON line per run)."""
+    return [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
+
+
+def by_episode(paths):
+    """Validation win rates from CSVs with `episode` and `win_rate` columns, as
+    (episode, [win rate per run]) in episode order."""
+    by_ep = {}
+    for path in paths:
+        for r in csv.DictReader(open(path)):
+            by_ep.setdefault(int(r["episode"]), []).append(float(r["win_rate"]))
+    return sorted(by_ep.items())
+
+
 def protocol_points():
     rows = []
     for scale in ["v4", "v8", "v12"]:
@@ -56,44 +71,34 @@ def protocol_points():
             plain.append(json.load(open(os.path.join(d, "eval.json")))["win_rate_mean"])
         if plain:
             rows.append((scale, "plain-paper", 90, plain))
-        for budget, (episodes, _) in SCHEDULES.items():
-            arm = "targeted"
-            path = os.path.join(RUNS, f"{arm}-{budget}-{scale}.jsonl")
-            if os.path.exists(path):
-                w = [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
-                if w:
-                    rows.append((scale, f"{arm}-{budget}", episodes, w))
-        for arm, (stem, episodes) in RECIPES.items():
+        files = [(f"targeted-{budget}", f"targeted-{budget}", episodes)
+                 for budget, (episodes, _) in SCHEDULES.items()]
+        files += [(arm, stem, episodes) for arm, (stem, episodes) in RECIPES.items()]
+        for arm, stem, episodes in files:
             path = os.path.join(RUNS, f"{stem}-{scale}.jsonl")
             if os.path.exists(path):
-                w = [json.loads(l)["eval"]["win_rate_mean"] for l in open(path) if l.strip()]
-                rows.append((scale, arm, episodes, w))
+                w = run_win_rates(path)
+                if w:
+                    rows.append((scale, arm, episodes, w))
     return rows
 
 
 def validation_rows():
     """Periodic evaluations: plain from the table2 cells' evals.csv, targeted from
-    the validation CSVs written next to the runs (validation-ARM-BUDGET-SCALE.csv)."""
+    the validation CSVs written next to the runs (validation-ARM-BUDGET-SCALE.csv,
+    and STEM-SCALE.validation.csv for the RECIPES)."""
     out = []
     for scale in ["v4", "v8", "v12"]:
-        by_ep = {}
-        for d in glob.glob(os.path.join(HERE, "table2", "cells", f"ours-{scale}-s*")):
-            for r in csv.DictReader(open(os.path.join(d, "evals.csv"))):
-                by_ep.setdefault(int(r["episode"]), []).append(float(r["win_rate"]))
-        out += [(scale, "plain-paper", e, v) for e, v in sorted(by_ep.items())]
+        cells = glob.glob(os.path.join(HERE, "table2", "cells", f"ours-{scale}-s*"))
+        out += [(scale, "plain-paper", e, v)
+                for e, v in by_episode(os.path.join(d, "evals.csv") for d in cells)]
         for path in glob.glob(os.path.join(RUNS, f"validation-*-{scale}.csv")):
             arm = os.path.basename(path)[len("validation-"):-len(f"-{scale}.csv")]
-            by_ep = {}
-            for r in csv.DictReader(open(path)):
-                by_ep.setdefault(int(r["episode"]), []).append(float(r["win_rate"]))
-            out += [(scale, arm, e, v) for e, v in sorted(by_ep.items())]
+            out += [(scale, arm, e, v) for e, v in by_episode([path])]
         for arm, (stem, _) in RECIPES.items():
             path = os.path.join(RUNS, f"{stem}-{scale}.validation.csv")
             if os.path.exists(path):
-                by_ep = {}
-                for r in csv.DictReader(open(path)):
-                    by_ep.setdefault(int(r["episode"]), []).append(float(r["win_rate"]))
-                out += [(scale, arm, e, v) for e, v in sorted(by_ep.items())]
+                out += [(scale, arm, e, v) for e, v in by_episode([path])]
     return out
 
 
