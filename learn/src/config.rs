@@ -332,6 +332,7 @@ pub fn component_name<T: Serialize>(value: &T) -> String {
 const MACRO_ONLY_KEYS: &[&str] = &[
     "train.lookahead_share",
     "train.lookahead_weight",
+    "train.lookahead_value",
     "train.rule_weight",
     "train.rule_margin",
     "train.rule_escape_share",
@@ -425,6 +426,19 @@ pub enum SequenceStart {
     Cover,
 }
 
+/// What the lookahead's playouts value an action by (`train.lookahead_value`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LookaheadValue {
+    /// The discounted, scaled return of the playout: the paper's reward, the objective
+    /// the TD losses maximise.
+    #[default]
+    Return,
+    /// The playout's outcome, in the learner's units: win 1, draw 0, loss -1. The
+    /// depth-1 lookahead of docs/results/learning.md ranks actions by it.
+    Outcome,
+}
+
 /// How target networks follow the online networks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -506,6 +520,10 @@ pub struct TrainConfig {
     /// actions regressed on the playouts' (`lookahead`). Absent before it existed: 1.
     #[serde(default = "default_lookahead_weight")]
     pub lookahead_weight: f32,
+    /// What a playout values its action by: the return, or the outcome. Absent in
+    /// checkpoints written before it existed: the return.
+    #[serde(default)]
+    pub lookahead_value: LookaheadValue,
     /// Weight of the rule margin loss (0: none): DQfD's large-margin term with the
     /// distilled early-escape rule as the demonstrator, on the escape decision, the
     /// rule's escapes weighing `rule_escape_share` of each batch and its chases the

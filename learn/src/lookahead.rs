@@ -6,12 +6,15 @@
 //! improvement over always chase, the signal `sim/examples/distill.rs` fitted its
 //! rules to, given here to the network with its full view. The learner regresses the
 //! agent's Q differences between these actions on the playouts' differences
-//! (`learner`, step 5).
+//! (`learner`, step 5). With `train.lookahead_value = "outcome"` a playout is valued
+//! by its outcome instead (win 1, draw 0, loss -1): the ranking of the depth-1
+//! lookahead, whose win rate is the foresight ceiling of docs/results/learning.md.
 //!
 //! The game and the expert are deterministic given blue's decisions, so a playout
 //! values an action exactly from the full state (with foresight); the network,
 //! seeing only its observation, can learn only their expectation given what it sees.
 
+use crate::config::LookaheadValue;
 use swarm_sim::rollout::preferred;
 use swarm_sim::yardstick::CHASE;
 use swarm_sim::{Env, MacroAction, SimError, N_MACRO};
@@ -25,6 +28,8 @@ pub struct Lookahead {
     pub gamma: f32,
     /// The learner trains on reward x this.
     pub reward_scale: f32,
+    /// What a playout is valued by: its return (discounted, scaled) or its outcome.
+    pub value: LookaheadValue,
 }
 
 /// Action index `a` of an agent's Q vector as the macro-action and target row the env
@@ -45,9 +50,11 @@ pub fn split_action(a: usize, n: usize) -> Option<(MacroAction, Option<usize>)> 
     })
 }
 
-/// The discounted, scaled return of `env` played to its end from this step: this
-/// step with `decisions` and `targets` (as [`Env::step_targeted`] takes them), then
-/// always chase for every blue decision. `env` is consumed (pass a copy).
+/// The value of `env` played to its end from this step: this step with `decisions`
+/// and `targets` (as [`Env::step_targeted`] takes them), then always chase for every
+/// blue decision. The value is the discounted, scaled return, or with
+/// [`LookaheadValue::Outcome`] the outcome (win 1, draw 0, loss -1). `env` is
+/// consumed (pass a copy).
 pub fn play_out_chase(
     mut env: Env,
     decisions: &[Option<MacroAction>],
@@ -61,7 +68,10 @@ pub fn play_out_chase(
     loop {
         g += disc * out.reward * la.reward_scale;
         if out.done {
-            return Ok(g);
+            return Ok(match (la.value, out.outcome) {
+                (LookaheadValue::Outcome, Some(o)) => (o.rank() - 1) as f32,
+                _ => g,
+            });
         }
         disc *= la.gamma;
         let obs = &out.observation;
@@ -131,6 +141,7 @@ mod tests {
             share: 1.0,
             gamma: 0.99,
             reward_scale: 0.1,
+            value: LookaheadValue::Return,
         };
         let sc = scenario_from("v4", "paper", None, &[]).unwrap();
         let mut e = Env::new(sc, EnvOptions::default()).unwrap();
@@ -170,5 +181,56 @@ mod tests {
                 .map(|v| v.to_bits())
                 .collect::<Vec<_>>()
         );
+    }
+
+    #[test]
+    fn valued_by_outcome_each_action_gets_the_outcome_of_its_always_chase_playout() {
+        // Every valid action of agent 0 at the first decision, played by hand (that
+        // action, the others' first decisions, then always chase), ends in the outcome
+        // its value gives: win 1, draw 0, loss -1. Several layouts, so that both a
+        // decided and an undecided battle occur.
+        let la = Lookahead {
+            share: 1.0,
+            gamma: 0.99,
+            reward_scale: 0.1,
+            value: LookaheadValue::Outcome,
+        };
+        let sc = scenario_from("v4", "paper", None, &[]).unwrap();
+        let mut seen = std::collections::BTreeSet::new();
+        for seed in 0..6 {
+            let mut e = Env::new(sc.clone(), EnvOptions::default()).unwrap();
+            let obs = e.reset(seed).unwrap();
+            let first: Vec<Option<MacroAction>> = (0..4)
+                .map(|i| obs.must_decide[i].then(|| preferred(&CHASE, &obs.avail[i])))
+                .collect();
+            let values = action_values(&e, &first, &[], 0, &obs.avail[0], &la).unwrap();
+            for (a, &v) in values.iter().enumerate() {
+                if !obs.avail[0][a] {
+                    assert!(v.is_nan());
+                    continue;
+                }
+                let mut by_hand = e.clone();
+                let mut decisions = first.clone();
+                decisions[0] = MacroAction::from_index(a);
+                let outcome = loop {
+                    let out = by_hand.step(&decisions).unwrap();
+                    if out.done {
+                        break out.outcome.unwrap();
+                    }
+                    let o = &out.observation;
+                    decisions = (0..4)
+                        .map(|i| o.must_decide[i].then(|| preferred(&CHASE, &o.avail[i])))
+                        .collect();
+                };
+                let want = match outcome {
+                    swarm_sim::Outcome::Win => 1.0,
+                    swarm_sim::Outcome::Draw => 0.0,
+                    swarm_sim::Outcome::Loss => -1.0,
+                };
+                assert_eq!(v, want, "seed {seed}, action {a}");
+                seen.insert(outcome.name());
+            }
+        }
+        assert!(seen.len() >= 2, "only {seen:?} in these layouts");
     }
 }

@@ -209,6 +209,7 @@ impl RunSpec {
                 share: t.lookahead_share,
                 gamma: t.gamma,
                 reward_scale: t.reward_scale,
+                value: t.lookahead_value,
             }),
         }
     }

@@ -4,8 +4,8 @@
 //! existed read back as `paper`.
 
 use swarm_learn::config::{
-    budget_names, Actor, Budget, LearnConfig, Opponent, SequenceStart, TargetUpdate, Timing,
-    TrainConfig, BUDGETS, LEARN_SECTIONS, PRESETS,
+    budget_names, Actor, Budget, LearnConfig, LookaheadValue, Opponent, SequenceStart,
+    TargetUpdate, Timing, TrainConfig, BUDGETS, LEARN_SECTIONS, PRESETS,
 };
 use swarm_learn::eval::Seeds;
 use swarm_learn::experiment::Grid;
@@ -36,6 +36,7 @@ fn learning_md_schedule() -> TrainConfig {
         agent_loss_weight: 1.0,
         lookahead_share: 0.0,
         lookahead_weight: 1.0,
+        lookahead_value: LookaheadValue::Return,
         rule_weight: 0.0,
         rule_margin: 0.8,
         rule_escape_share: 0.5,

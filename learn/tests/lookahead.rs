@@ -107,3 +107,34 @@ fn the_lookahead_is_refused_under_primitive_timing() {
     .to_string();
     assert!(err.contains("train.lookahead_share"), "{err}");
 }
+
+#[test]
+fn valued_by_outcome_the_buffer_holds_outcomes_where_it_held_returns() {
+    // The same episode with the two values: the same decisions are played out, and
+    // where the return value holds a playout the outcome value holds win 1, draw 0 or
+    // loss -1 (the playouts themselves are checked in `lookahead`'s unit tests).
+    let values = |value: &str| {
+        let sets = tiny(&[
+            "train.lookahead_share=1",
+            "train.episodes=1",
+            "world.episode_steps=300",
+            &format!("train.lookahead_value={value}"),
+        ]);
+        let spec = RunSpec::new("ours", "v4", "paper", 5, &sets).unwrap();
+        let mut t = Trainer::new(spec, &Device::flex()).unwrap();
+        t.train_episode().unwrap();
+        t.buffer
+            .episodes()
+            .flat_map(|e| &e.points)
+            .flat_map(|p| p.lookahead.clone())
+            .collect::<Vec<f32>>()
+    };
+    let (ret, outcome) = (values("return"), values("outcome"));
+    assert_eq!(ret.len(), outcome.len());
+    assert!(ret.iter().any(|v| !v.is_nan()));
+    for (r, o) in ret.iter().zip(&outcome) {
+        assert_eq!(r.is_nan(), o.is_nan(), "{r} {o}");
+        assert!(o.is_nan() || [-1.0, 0.0, 1.0].contains(o), "{o}");
+    }
+    assert!(ret.iter().any(|v| !v.is_nan() && v.fract() != 0.0));
+}
