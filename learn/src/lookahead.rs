@@ -130,6 +130,39 @@ mod tests {
         assert_eq!(split_action(12, 4), None);
     }
 
+    /// The test's lookahead: every decision played out, gamma 0.99, reward x 0.1.
+    fn lookahead(value: LookaheadValue) -> Lookahead {
+        Lookahead {
+            share: 1.0,
+            gamma: 0.99,
+            reward_scale: 0.1,
+            value,
+        }
+    }
+
+    /// Always chase's decision for every agent that must decide at `obs`.
+    fn chase_all(obs: &swarm_sim::Observation) -> Vec<Option<MacroAction>> {
+        (0..obs.must_decide.len())
+            .map(|i| obs.must_decide[i].then(|| preferred(&CHASE, &obs.avail[i])))
+            .collect()
+    }
+
+    /// `env` played by hand from `first`, then always chase, summed step by step: the
+    /// discounted return (as [`lookahead`] discounts and scales it) and the outcome.
+    fn by_hand(env: &Env, first: &[Option<MacroAction>]) -> (f32, swarm_sim::Outcome) {
+        let mut env = env.clone();
+        let (mut g, mut disc, mut decisions) = (0.0f32, 1.0f32, first.to_vec());
+        loop {
+            let out = env.step(&decisions).unwrap();
+            g += disc * out.reward * 0.1;
+            disc *= 0.99;
+            if out.done {
+                return (g, out.outcome.unwrap());
+            }
+            decisions = chase_all(&out.observation);
+        }
+    }
+
     #[test]
     fn the_value_of_chasing_at_the_first_decision_is_always_chases_discounted_return() {
         // At the first step every agent decides. With every agent chasing (the
@@ -137,34 +170,14 @@ mod tests {
         // discounted return of the whole always-chase episode, summed here step by
         // step on another env; every other valid action differs from it only by what
         // agent 0 does first, and invalid ones are NaN.
-        let la = Lookahead {
-            share: 1.0,
-            gamma: 0.99,
-            reward_scale: 0.1,
-            value: LookaheadValue::Return,
-        };
+        let la = lookahead(LookaheadValue::Return);
         let sc = scenario_from("v4", "paper", None, &[]).unwrap();
         let mut e = Env::new(sc, EnvOptions::default()).unwrap();
         let obs = e.reset(31).unwrap();
-        let first: Vec<Option<MacroAction>> = (0..4)
-            .map(|i| obs.must_decide[i].then(|| preferred(&CHASE, &obs.avail[i])))
-            .collect();
+        let first = chase_all(&obs);
         assert!(first.iter().all(Option::is_some));
         let values = action_values(&e, &first, &[], 0, &obs.avail[0], &la).unwrap();
-        let mut by_hand = e.clone();
-        let (mut g, mut disc, mut decisions) = (0.0f32, 1.0f32, first.clone());
-        loop {
-            let out = by_hand.step(&decisions).unwrap();
-            g += disc * out.reward * 0.1;
-            disc *= 0.99;
-            if out.done {
-                break;
-            }
-            let o = &out.observation;
-            decisions = (0..4)
-                .map(|i| o.must_decide[i].then(|| preferred(&CHASE, &o.avail[i])))
-                .collect();
-        }
+        let (g, _) = by_hand(&e, &first);
         let chosen = first[0].unwrap().index();
         assert_eq!(values[chosen], g);
         for (a, v) in values.iter().enumerate() {
@@ -189,39 +202,22 @@ mod tests {
         // action, the others' first decisions, then always chase), ends in the outcome
         // its value gives: win 1, draw 0, loss -1. Several layouts, so that both a
         // decided and an undecided battle occur.
-        let la = Lookahead {
-            share: 1.0,
-            gamma: 0.99,
-            reward_scale: 0.1,
-            value: LookaheadValue::Outcome,
-        };
+        let la = lookahead(LookaheadValue::Outcome);
         let sc = scenario_from("v4", "paper", None, &[]).unwrap();
         let mut seen = std::collections::BTreeSet::new();
         for seed in 0..6 {
             let mut e = Env::new(sc.clone(), EnvOptions::default()).unwrap();
             let obs = e.reset(seed).unwrap();
-            let first: Vec<Option<MacroAction>> = (0..4)
-                .map(|i| obs.must_decide[i].then(|| preferred(&CHASE, &obs.avail[i])))
-                .collect();
+            let first = chase_all(&obs);
             let values = action_values(&e, &first, &[], 0, &obs.avail[0], &la).unwrap();
             for (a, &v) in values.iter().enumerate() {
                 if !obs.avail[0][a] {
                     assert!(v.is_nan());
                     continue;
                 }
-                let mut by_hand = e.clone();
                 let mut decisions = first.clone();
                 decisions[0] = MacroAction::from_index(a);
-                let outcome = loop {
-                    let out = by_hand.step(&decisions).unwrap();
-                    if out.done {
-                        break out.outcome.unwrap();
-                    }
-                    let o = &out.observation;
-                    decisions = (0..4)
-                        .map(|i| o.must_decide[i].then(|| preferred(&CHASE, &o.avail[i])))
-                        .collect();
-                };
+                let (_, outcome) = by_hand(&e, &decisions);
                 let want = match outcome {
                     swarm_sim::Outcome::Win => 1.0,
                     swarm_sim::Outcome::Draw => 0.0,
