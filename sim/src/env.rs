@@ -599,9 +599,14 @@ impl Env {
             let enemy_seen = self.world.seen_enemies(i).next().is_some();
             let r = &self.world.robots[i];
             let agent = r.team == Team::Blue && self.opts.blue == Control::Agents;
+            // Engaged: chasing or escaping, and its end condition does not hold. A sync
+            // decision point ends every macro-action by the clock, not by its condition,
+            // so a chaser that still sees its enemy stays engaged there and its allies
+            // may choose support (the ablation changes when agents decide, not what
+            // they may choose).
+            let mut disengaged = false;
             if agent && was_alive[i] {
-                let by_event = timing == Timing::Event
-                    && r.macro_action.is_engaging()
+                let condition = r.macro_action.is_engaging()
                     && if r.target.is_some() {
                         macro_action::target_lost(&self.world, i)
                     } else {
@@ -613,11 +618,13 @@ impl Env {
                             },
                         )
                     };
+                let by_event = timing == Timing::Event && condition;
                 let by_sync = timing == Timing::Sync && sync_now;
                 let by_step = timing == Timing::Primitive;
                 ended[i] = !r.alive || by_event || by_sync || by_step;
+                disengaged = !r.alive || condition || by_step;
             }
-            let engaged = r.alive && r.macro_action.is_engaging() && !(agent && ended[i]);
+            let engaged = r.alive && r.macro_action.is_engaging() && !disengaged;
             self.world.robots[i].engaged = engaged;
         }
         for i in 0..m {

@@ -247,3 +247,59 @@ fn decisions_are_checked() {
     let e = env.step(&[Some(MacroAction::Search), None]).unwrap_err();
     assert!(e.to_string().contains("not at a decision point"), "{e}");
 }
+
+#[test]
+fn at_a_sync_decision_point_an_ally_still_chasing_its_enemy_can_be_supported() {
+    // Blue 0 chases red 0 (too tough to die here) in front of it; blue 1, 14 m behind,
+    // sees blue 0 but not red 0. At the sync point every macro-action ends by the
+    // clock, but blue 0's chase still has its enemy in sight: blue 0 is engaged there,
+    // so blue 1 may choose support (without it, the no-EDM game had no support at all).
+    let sc = scenario(
+        open_map(60.0, 32.0),
+        2,
+        &[
+            "macro_actions.timing=sync",
+            "macro_actions.n_sync=5",
+            "robot.vitality=1000",
+        ],
+    );
+    let layout = Layout {
+        blue: vec![pose(0.0, 0.0, 0.0), pose(-14.0, 0.0, 0.0)],
+        red: vec![
+            pose(5.0, 0.0, std::f32::consts::PI / 2.0),
+            pose(28.0, -15.0, 0.0),
+        ],
+    };
+    let mut env = env(&sc, Control::Agents, Control::Idle, &layout);
+    let mut out = env
+        .step(&[Some(MacroAction::Chase), Some(MacroAction::Search)])
+        .unwrap();
+    for _ in 1..5 {
+        assert!(
+            !out.observation.must_decide[1],
+            "no decision between sync points"
+        );
+        out = env.step(&[None, None]).unwrap();
+    }
+    assert_eq!(env.steps(), 5);
+    assert!(
+        out.ended[0] && out.ended[1],
+        "the clock ends every macro-action"
+    );
+    let w = env.world();
+    assert!(w.sees(0, 2), "blue 0 still sees red 0");
+    assert!(w.robots[0].engaged, "so it is still engaged");
+    assert!(!w.sees(1, 2), "blue 1 does not see red 0");
+    let avail = out.observation.avail[1];
+    assert!(out.observation.must_decide[1]);
+    assert_eq!(
+        avail,
+        [false, false, true, false],
+        "seeing an engaged ally masks search: blue 1's one choice is support ({:?})",
+        MacroAction::ALL
+    );
+    // And it does: support goes to blue 0.
+    env.step(&[Some(MacroAction::Chase), Some(MacroAction::Support)])
+        .unwrap();
+    assert_eq!(env.world().robots[1].macro_action, MacroAction::Support);
+}
