@@ -4,6 +4,8 @@
 //! ```text
 //! DIR/grid.json                  the grid (a re-run with another grid is refused)
 //! DIR/yardsticks/<scenario>.json random, chase, rule and the bound, once per scenario
+//!                                (with chase_sync, rule_sync where a method plays the
+//!                                game without EDM: each method is read in its own game)
 //! DIR/cells/<method>-<scenario>-s<seed>/
 //!     metrics.csv, evals.csv     the training curve and the periodic evaluations
 //!     eval.json                  the protocol's evaluation (every episode kept)
@@ -32,6 +34,7 @@ use std::collections::VecDeque;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use swarm_sim::config::Timing;
 use swarm_sim::yardstick::{bound_layouts, Yardstick};
 use swarm_sim::{ConfigError, Outcome, Scenario};
 
@@ -234,10 +237,31 @@ fn validation_point(r: &EvalReport) -> EvalPoint {
 /// Measures (or reads back) the yardsticks of `scenario`.
 fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsticks, LearnError> {
     let path = dir.join("yardsticks").join(format!("{scenario}.json"));
-    if let Some(found) = read_json::<ScenarioYardsticks>(&path) {
-        return Ok(found);
-    }
-    let out = measure_yardsticks(grid, scenario)?;
+    let out = match read_json::<ScenarioYardsticks>(&path) {
+        // Written before the other games' yardsticks were measured: add the missing ones.
+        Some(mut found) => {
+            let have = |name: &str| found.yardsticks.iter().any(|y| y.name == name);
+            let games = other_games(grid, scenario)?;
+            let complete = games.iter().all(|spec| {
+                own_game_yardsticks().iter().all(|y| {
+                    have(&report::yardstick_name(
+                        y.name(),
+                        spec.game.macro_actions.timing,
+                    ))
+                })
+            });
+            if complete {
+                return Ok(found);
+            }
+            let missing: Vec<YardstickResult> = other_games_yardsticks(grid, scenario)?
+                .into_iter()
+                .filter(|y| !have(&y.name))
+                .collect();
+            found.yardsticks.extend(missing);
+            found
+        }
+        None => measure_yardsticks(grid, scenario)?,
+    };
     std::fs::create_dir_all(path.parent().expect("a parent"))
         .map_err(|e| LearnError::io(&path, e))?;
     write_json(&path, &out)?;
@@ -247,28 +271,20 @@ fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
 /// Measures the yardsticks and the bound of `scenario` for `grid`: the harness's
 /// yardstick cells, shared by `swarm experiment` and the server's batches.
 pub fn measure_yardsticks(grid: &Grid, scenario: &str) -> Result<ScenarioYardsticks, LearnError> {
-    // The yardsticks play in the game of the grid's `ours` (event timing).
+    // The yardsticks play in the game of the grid's `ours` (event timing)...
     let spec = grid.spec("ours", scenario, 0)?;
-    let validation = Seeds {
-        episodes: spec.learn.train.eval_episodes,
-        batches: 1,
-        seed: VALIDATION_SEED,
-    };
-    let mut results = Vec::new();
-    for y in [
-        Yardstick::Random,
-        Yardstick::Chase,
-        Yardstick::Rule(Default::default()),
-    ] {
-        let protocol = evaluate_yardstick(&spec, y, grid.eval, None)?;
-        let val = evaluate_yardstick(&spec, y, validation, None)?;
-        results.push(YardstickResult {
-            name: y.name().to_string(),
-            scenario: scenario.to_string(),
-            eval: outcomes(&protocol, grid.eval.episodes),
-            validation: Some(validation_point(&val)),
-        });
-    }
+    let mut results = yardsticks_in(
+        grid,
+        &spec,
+        scenario,
+        &[
+            Yardstick::Random,
+            Yardstick::Chase,
+            Yardstick::Rule(Default::default()),
+        ],
+    )?;
+    // ...and chase and the rule also in each other macro-action game of the grid.
+    results.extend(other_games_yardsticks(grid, scenario)?);
     let bound = if grid.bound_tries > 0 {
         let sc = spec.scenario()?;
         let env = spec.env(&sc)?;
@@ -289,6 +305,71 @@ pub fn measure_yardsticks(grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
         yardsticks: results,
         bound,
     })
+}
+
+/// `ys` played in `spec`'s game on the protocol's and the validation layouts, named
+/// for that game ([`report::yardstick_name`]).
+fn yardsticks_in(
+    grid: &Grid,
+    spec: &RunSpec,
+    scenario: &str,
+    ys: &[Yardstick],
+) -> Result<Vec<YardstickResult>, LearnError> {
+    let validation = Seeds {
+        episodes: spec.learn.train.eval_episodes,
+        batches: 1,
+        seed: VALIDATION_SEED,
+    };
+    let mut out = Vec::new();
+    for &y in ys {
+        let protocol = evaluate_yardstick(spec, y, grid.eval, None)?;
+        let val = evaluate_yardstick(spec, y, validation, None)?;
+        out.push(YardstickResult {
+            name: report::yardstick_name(y.name(), spec.game.macro_actions.timing),
+            scenario: scenario.to_string(),
+            eval: outcomes(&protocol, grid.eval.episodes),
+            validation: Some(validation_point(&val)),
+        });
+    }
+    Ok(out)
+}
+
+/// The yardsticks measured in every macro-action game of a grid, the event-driven one
+/// included ([`report::OWN_GAME_YARDSTICKS`] names them).
+fn own_game_yardsticks() -> [Yardstick; 2] {
+    [Yardstick::Chase, Yardstick::Rule(Default::default())]
+}
+
+/// The specs of the macro-action games other than the event-driven one that the grid's
+/// methods play (`no_edm`: every agent re-decides every `n_sync` steps), one per
+/// timing, from the first method that plays it.
+fn other_games(grid: &Grid, scenario: &str) -> Result<Vec<RunSpec>, LearnError> {
+    let mut out: Vec<RunSpec> = Vec::new();
+    for m in &grid.methods {
+        let spec = grid.spec(m, scenario, 0)?;
+        let timing = spec.game.macro_actions.timing;
+        let known = out.iter().any(|o| o.game.macro_actions.timing == timing);
+        if !known && !matches!(timing, Timing::Event | Timing::Primitive) {
+            out.push(spec);
+        }
+    }
+    Ok(out)
+}
+
+/// Always chase and the rule in each game of [`other_games`]. Without them `no_edm`
+/// would be read against yardsticks of another game, and in the sync game always
+/// chase wins more (docs/results/table2-long/README.md).
+fn other_games_yardsticks(grid: &Grid, scenario: &str) -> Result<Vec<YardstickResult>, LearnError> {
+    let mut out = Vec::new();
+    for spec in other_games(grid, scenario)? {
+        out.extend(yardsticks_in(
+            grid,
+            &spec,
+            scenario,
+            &own_game_yardsticks(),
+        )?);
+    }
+    Ok(out)
 }
 
 /// Trains and evaluates one cell into `cell_dir`.

@@ -185,8 +185,13 @@ pub const METHOD_ORDER: [&str; 9] = [
     "no_ta",
     "no_tc",
 ];
-/// The built-in policies in table order; others follow alphabetically.
-pub const YARDSTICK_ORDER: [&str; 3] = ["random", "chase", "rule"];
+/// The built-in policies in table order; others follow alphabetically. A `_sync` name
+/// is the same policy in the game without EDM (every agent re-decides every
+/// `macro_actions.n_sync` steps), the game `no_edm` plays: see [`yardstick_name`].
+pub const YARDSTICK_ORDER: [&str; 5] = ["random", "chase", "rule", "chase_sync", "rule_sync"];
+/// The yardsticks that the harness also measures in each other macro-action game a
+/// grid's methods play, so that every method is read against them in its own game.
+pub const OWN_GAME_YARDSTICKS: [&str; 2] = ["chase", "rule"];
 /// Name of the winnable bound's row.
 pub const BOUND_NAME: &str = "bound";
 /// Header of `table2.csv`.
@@ -286,6 +291,52 @@ pub fn compare_methods(a: &str, b: &str) -> Ordering {
 /// Yardsticks in [`YARDSTICK_ORDER`], then others alphabetically.
 pub fn compare_yardsticks(a: &str, b: &str) -> Ordering {
     rank_in(&YARDSTICK_ORDER, a).cmp(&rank_in(&YARDSTICK_ORDER, b))
+}
+
+/// The name of yardstick `base` played in the game of `timing`: the plain name in the
+/// event-driven game (the yardsticks' own, learning.md), `<base>_sync` in the game
+/// without EDM. Primitive timing has no macro-actions, so no yardstick of its own.
+pub fn yardstick_name(base: &str, timing: swarm_sim::config::Timing) -> String {
+    match timing {
+        swarm_sim::config::Timing::Sync => format!("{base}_sync"),
+        _ => base.to_string(),
+    }
+}
+
+/// The macro-action timing a method's preset plays (None for a name that is no preset).
+fn method_timing(method: &str) -> Option<crate::config::Timing> {
+    crate::config::PRESETS
+        .iter()
+        .find(|(name, _)| *name == method)
+        .map(|(_, c)| c.timing)
+}
+
+/// The yardstick `base` of the game `method` plays, when one was measured at
+/// `scenario`: `chase_sync` for `no_edm`, else the plain `chase` (the primitive-timing
+/// SMARL is read against the event-driven game's, as the paper's Table II reads it).
+fn own_game_yardstick<'a>(
+    method: &str,
+    base: &str,
+    scenario: &str,
+    yardsticks: &'a [YardstickResult],
+) -> Option<&'a YardstickResult> {
+    let find = |name: &str| {
+        yardsticks
+            .iter()
+            .find(|y| y.name == name && y.scenario == scenario)
+    };
+    let own = match method_timing(method) {
+        Some(crate::config::Timing::Sync) => {
+            find(&yardstick_name(base, swarm_sim::config::Timing::Sync))
+        }
+        _ => None,
+    };
+    own.or_else(|| find(base))
+}
+
+/// Whether a yardstick was played in the game without EDM (a `_sync` name).
+fn is_sync_yardstick(name: &str) -> bool {
+    name.ends_with("_sync")
 }
 
 fn rank_in<'a>(order: &[&str], name: &'a str) -> (usize, &'a str) {
@@ -966,6 +1017,41 @@ pub fn paired_differences(
     out
 }
 
+/// Each method against yardstick `base` (`chase`, `rule`) of its own game, per scale
+/// (see [`own_game_yardstick`]): D[s][l] = win_M(s, l) - win_Y(l) over every seed of
+/// the method and the protocol layouts both have; `method` reads "M − Y".
+pub fn own_game_differences(
+    cells: &[Cell],
+    yardsticks: &[YardstickResult],
+    base: &str,
+) -> Vec<PairedDifference> {
+    let mut out = Vec::new();
+    for g in &group_cells(cells) {
+        let Some(y) = own_game_yardstick(g.method, base, g.scenario, yardsticks) else {
+            continue;
+        };
+        let l = g
+            .by_seed
+            .values()
+            .map(|c| c.eval.wins.len())
+            .min()
+            .unwrap_or(0)
+            .min(y.eval.wins.len());
+        let yw = wins01(&y.eval.wins, l);
+        let d: Vec<Vec<f64>> = g
+            .by_seed
+            .values()
+            .map(|c| {
+                let m = wins01(&c.eval.wins, l);
+                m.iter().zip(&yw).map(|(a, b)| a - b).collect()
+            })
+            .collect();
+        let name = format!("{} − {}", g.method, y.name);
+        out.extend(difference(&name, RowKind::Method, g.scenario, &d));
+    }
+    out
+}
+
 /// The paired differences as a Markdown table: a row per method / yardstick, a column
 /// per scale, "Δ [low, high]" in percentage points, bold where the interval excludes 0.
 pub fn paired_markdown(diffs: &[PairedDifference]) -> String {
@@ -1179,7 +1265,9 @@ fn report_markdown(
          protocol\"). Re.: episode return; Ti.: wall time of training in minutes; W.R.: \
          share of layouts won, in %. Methods: mean ± sample std across seeds (per seed, \
          the win rate and mean return over all its protocol layouts). Yardsticks: one \
-         evaluation on the same layouts, ± std over its batches. Bound: the share of \
+         evaluation on the same layouts, ± std over its batches (`chase_sync`, \
+         `rule_sync`: the same policies in the game without EDM that `no_edm` plays). \
+         Bound: the share of \
          layouts that some try of a search over blue's decisions wins (what no policy \
          can be expected to pass).\n\n",
     );
@@ -1211,7 +1299,30 @@ fn report_markdown(
         100.0 * CI_PERCENTILES.1
     );
     out.push_str(&paired_markdown(diffs));
-    out.push_str("\n## The paper's other orderings, paired\n\n");
+    out.push_str("\n## Each method against the yardsticks of its own game\n\n");
+    out.push_str(
+        "Δ = win rate of the method minus that of always chase (first table) and of the \
+         rule (second), in points, on the same protocol layouts, over every seed of the \
+         method, bootstrapped as above. Each method is read against the yardstick played \
+         in its own game: `no_edm` re-decides every `macro_actions.n_sync` steps, and \
+         always chase and the rule played that way (`chase_sync`, `rule_sync`) are other \
+         policies, with other win rates, than in the event-driven game of the other \
+         methods. SMARL, without macro-actions, is read against the event-driven ones.\n\n",
+    );
+    for base in OWN_GAME_YARDSTICKS {
+        let d = own_game_differences(cells, yardsticks, base);
+        if d.is_empty() {
+            let _ = writeln!(
+                out,
+                "No method has a `{base}` yardstick at its scale yet.\n"
+            );
+        } else {
+            let header = format!("| method − {base} |");
+            out.push_str(&paired_markdown(&d).replacen("| vs `ours` |", &header, 1));
+            out.push('\n');
+        }
+    }
+    out.push_str("## The paper's other orderings, paired\n\n");
     out.push_str(
         "CTDE-HMARL above FC-HMARL and FD-HMARL, and SMARL last: each row is the \
          difference in win rate of the first method minus the second (points), paired and \
@@ -1396,6 +1507,8 @@ fn yardstick_style(name: &str) -> (RGBColor, (u32, u32)) {
         "random" => (RGBColor(150, 150, 150), (4, 4)),
         "chase" => (RGBColor(90, 90, 90), (10, 6)),
         "rule" => (RGBColor(40, 40, 40), (18, 6)),
+        "chase_sync" => (RGBColor(23, 150, 165), (10, 6)),
+        "rule_sync" => (RGBColor(10, 95, 105), (18, 6)),
         BOUND_NAME => (RGBColor(0, 0, 0), (6, 3)),
         _ => (RGBColor(120, 120, 120), (2, 4)),
     }
@@ -1500,8 +1613,15 @@ fn build_figure(
         (Some(a), Some(b)) => format!("{a}–{b} seeds per method"),
         _ => String::new(),
     };
+    // The yardsticks of the game without EDM only beside a method that plays it.
+    let sync_shown = present
+        .iter()
+        .any(|g| method_timing(g.method) == Some(crate::config::Timing::Sync));
     let mut yards = Vec::new();
-    for y in yardsticks.iter().filter(|y| y.scenario == scenario) {
+    for y in yardsticks
+        .iter()
+        .filter(|y| y.scenario == scenario && (sync_shown || !is_sync_yardstick(&y.name)))
+    {
         let (color, dash) = yardstick_style(&y.name);
         let (ret, win, legend) = match &y.validation {
             Some(v) => (
@@ -2138,6 +2258,64 @@ mod tests {
             drawn: vec![false, false, false, true],
         }];
         (cells, yards, bounds)
+    }
+
+    #[test]
+    fn each_method_is_read_against_the_yardstick_of_its_own_game() {
+        use swarm_sim::config::Timing as Game;
+        assert_eq!(yardstick_name("chase", Game::Event), "chase");
+        assert_eq!(yardstick_name("chase", Game::Sync), "chase_sync");
+        assert_eq!(yardstick_name("rule", Game::Primitive), "rule");
+        let yard = |name: &str, wins: &[u8]| YardstickResult {
+            name: name.into(),
+            scenario: "v4".into(),
+            eval: outcomes(wins, &[0.0; 4], 2),
+            validation: None,
+        };
+        let cells = vec![
+            cell("ours", "v4", 1, &[1, 1, 0, 0], &[0.0; 4], 1.0),
+            cell("ours", "v4", 2, &[1, 0, 0, 0], &[0.0; 4], 1.0),
+            cell("no_edm", "v4", 1, &[1, 1, 1, 0], &[0.0; 4], 1.0),
+            cell("smarl", "v4", 1, &[0, 0, 0, 0], &[0.0; 4], 1.0),
+            // No sync yardstick at V8: no_edm falls back to the event-driven chase.
+            cell("no_edm", "v8", 1, &[1, 1, 1, 1], &[0.0; 4], 1.0),
+        ];
+        let mut yards = vec![
+            yard("chase", &[1, 0, 0, 0]),
+            yard("chase_sync", &[1, 1, 1, 1]),
+        ];
+        yards.push(YardstickResult {
+            scenario: "v8".into(),
+            ..yard("chase", &[0, 0, 0, 0])
+        });
+        let d = own_game_differences(&cells, &yards, "chase");
+        let got: Vec<(&str, &str, u64, f64)> = d
+            .iter()
+            .map(|d| {
+                (
+                    d.method.as_str(),
+                    d.scenario.as_str(),
+                    d.seeds,
+                    d.win_rate_diff,
+                )
+            })
+            .collect();
+        assert_eq!(
+            got,
+            [
+                // (2 + 1) / 8 won by ours against 1 / 4 by chase, on the same layouts.
+                ("ours − chase", "v4", 2, 0.125),
+                ("smarl − chase", "v4", 1, -0.25),
+                ("no_edm − chase_sync", "v4", 1, -0.25),
+                ("no_edm − chase", "v8", 1, 1.0),
+            ]
+        );
+        assert!(own_game_differences(&cells, &yards, "rule").is_empty());
+        // The sync yardsticks are drawn only beside a method that plays their game.
+        assert!(is_sync_yardstick("rule_sync") && !is_sync_yardstick("rule"));
+        assert_eq!(method_timing("no_edm"), Some(crate::config::Timing::Sync));
+        assert_eq!(method_timing("ours"), Some(crate::config::Timing::Event));
+        assert_eq!(method_timing("mine"), None);
     }
 
     fn temp_dir(name: &str) -> std::path::PathBuf {

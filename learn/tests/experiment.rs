@@ -1,11 +1,14 @@
 //! The experiment harness: a grid runs every cell and writes the report; a re-run
 //! skips the finished cells (a cell lost in flight is trained again) and gives the
-//! same table byte for byte; a folder holding another grid is refused.
+//! same table byte for byte; a folder holding another grid is refused; a method of
+//! another macro-action game is read against the yardsticks of its own game.
 
 use burn::prelude::*;
 use std::sync::Mutex;
-use swarm_learn::eval::Seeds;
-use swarm_learn::experiment::{run, Event, Grid};
+use swarm_learn::eval::{evaluate_yardstick, Seeds};
+use swarm_learn::experiment::{run, Event, Grid, ScenarioYardsticks};
+use swarm_learn::RunSpec;
+use swarm_sim::yardstick::Yardstick;
 
 mod common;
 use common::{temp, tiny};
@@ -64,6 +67,10 @@ fn a_grid_resumes_where_it_stopped_and_gives_the_same_table() {
             "{y}: {table}"
         );
     }
+    assert!(
+        !table.contains("_sync"),
+        "no method plays the game without EDM, so no yardstick of it: {table}"
+    );
     for f in [
         "table2.md",
         "curves.csv",
@@ -138,4 +145,64 @@ fn bad_grids_are_refused_before_anything_runs() {
     let err = run(&dir, &g, 1, &Device::flex(), |_| {}).unwrap_err();
     assert!(err.to_string().contains("train.lr"), "{err}");
     assert!(!dir.exists(), "nothing was written for a bad grid");
+}
+
+#[test]
+fn no_edm_is_read_against_chase_and_the_rule_of_its_own_game_even_on_a_resumed_grid() {
+    let dir = temp("experiment-sync");
+    let mut g = grid(1);
+    g.methods = vec!["ours".into(), "no_edm".into()];
+    g.bound_tries = 0;
+    run_grid(&dir, &g);
+
+    // chase_sync and rule_sync are the yardsticks played in no_edm's game, on the same
+    // protocol layouts: exactly `evaluate_yardstick` with the sync timing.
+    let path = dir.join("yardsticks").join("v2.json");
+    let read = || -> ScenarioYardsticks {
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+    };
+    let ys = read();
+    let names: Vec<&str> = ys.yardsticks.iter().map(|y| y.name.as_str()).collect();
+    assert_eq!(
+        names,
+        ["random", "chase", "rule", "chase_sync", "rule_sync"]
+    );
+    let mut set = g.overrides.clone();
+    set.push("macro_actions.timing=sync".into());
+    let sync = RunSpec::new("ours", "v2", "paper", 0, &set).unwrap();
+    for (name, y) in [
+        ("chase_sync", Yardstick::Chase),
+        ("rule_sync", Yardstick::Rule(Default::default())),
+    ] {
+        let by_hand = evaluate_yardstick(&sync, y, g.eval, None).unwrap();
+        let wins: Vec<bool> = by_hand
+            .per_episode
+            .iter()
+            .map(|e| e.outcome == swarm_sim::Outcome::Win)
+            .collect();
+        let measured = ys.yardsticks.iter().find(|y| y.name == name).unwrap();
+        assert_eq!(measured.eval.wins, wins, "{name}");
+        let returns: Vec<f64> = by_hand
+            .per_episode
+            .iter()
+            .map(|e| f64::from(e.ret))
+            .collect();
+        assert_eq!(measured.eval.returns, returns, "{name}");
+    }
+
+    let md = std::fs::read_to_string(dir.join("table2.md")).unwrap();
+    assert!(md.contains("| no_edm − chase_sync |"), "{md}");
+    assert!(md.contains("| ours − chase |"), "{md}");
+    assert!(md.contains("| no_edm − rule_sync |"), "{md}");
+
+    // A grid whose yardsticks were measured before the sync ones existed gets them
+    // on its next run, the same, and the rest of the file is left as it was.
+    let mut old = ys.clone();
+    old.yardsticks.retain(|y| !y.name.ends_with("_sync"));
+    std::fs::write(&path, serde_json::to_string_pretty(&old).unwrap()).unwrap();
+    let (plans, trained) = run_grid(&dir, &g);
+    assert_eq!(plans, vec![(0, 2)]);
+    assert!(trained.is_empty());
+    assert_eq!(read(), ys);
+    std::fs::remove_dir_all(dir).ok();
 }
