@@ -137,6 +137,19 @@ fn chase_ends_when_no_enemy_is_seen_and_support_ends_with_it() {
     assert_eq!(env.world().robots[2].macro_action, MacroAction::Search);
 }
 
+/// Blue 0 with red 0 5 m in front of it; blue 1 14 m behind blue 0, out of red 0's
+/// range; red 1 far away; red idle.
+fn chaser_watched_from_behind(sc: &std::sync::Arc<swarm_sim::Scenario>) -> Env {
+    let layout = Layout {
+        blue: vec![pose(0.0, 0.0, 0.0), pose(-14.0, 0.0, 0.0)],
+        red: vec![
+            pose(5.0, 0.0, std::f32::consts::PI / 2.0),
+            pose(28.0, -15.0, 0.0),
+        ],
+    };
+    env(sc, Control::Agents, Control::Idle, &layout)
+}
+
 #[test]
 fn support_ends_when_the_engaged_ally_is_no_longer_seen_as_engaged() {
     // Blue 0 chases red 0 (vitality 1); blue 1 cannot see red 0 (out of range) but sees
@@ -147,14 +160,7 @@ fn support_ends_when_the_engaged_ally_is_no_longer_seen_as_engaged() {
         2,
         &["robot.vitality=1", "combat.k_r=0"],
     );
-    let layout = Layout {
-        blue: vec![pose(0.0, 0.0, 0.0), pose(-14.0, 0.0, 0.0)],
-        red: vec![
-            pose(5.0, 0.0, std::f32::consts::PI / 2.0),
-            pose(28.0, -15.0, 0.0),
-        ],
-    };
-    let mut env = env(&sc, Control::Agents, Control::Idle, &layout);
+    let mut env = chaser_watched_from_behind(&sc);
     let obs = env.observation().clone();
     assert!(obs.avail[0][MacroAction::Chase.index()]);
     assert_eq!(
@@ -263,14 +269,7 @@ fn at_a_sync_decision_point_an_ally_still_chasing_its_enemy_can_be_supported() {
             "robot.vitality=1000",
         ],
     );
-    let layout = Layout {
-        blue: vec![pose(0.0, 0.0, 0.0), pose(-14.0, 0.0, 0.0)],
-        red: vec![
-            pose(5.0, 0.0, std::f32::consts::PI / 2.0),
-            pose(28.0, -15.0, 0.0),
-        ],
-    };
-    let mut env = env(&sc, Control::Agents, Control::Idle, &layout);
+    let mut env = chaser_watched_from_behind(&sc);
     let mut out = env
         .step(&[Some(MacroAction::Chase), Some(MacroAction::Search)])
         .unwrap();
