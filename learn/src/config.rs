@@ -381,6 +381,11 @@ impl Components {
     }
 }
 
+/// The components of the preset called `name` (None for a name that is no preset).
+pub fn preset(name: &str) -> Option<Components> {
+    PRESETS.iter().find(|(n, _)| *n == name).map(|(_, c)| *c)
+}
+
 /// Names of the implemented presets.
 pub fn preset_names() -> Vec<&'static str> {
     PRESETS.iter().map(|(n, _)| *n).collect()
@@ -600,17 +605,13 @@ impl LearnConfig {
         budget: Budget,
         overrides: &[String],
     ) -> Result<Self, ConfigError> {
-        let components = PRESETS
-            .iter()
-            .find(|(n, _)| *n == preset)
-            .map(|(_, c)| *c)
-            .ok_or_else(|| ConfigError::Invalid {
-                key: "method".into(),
-                message: format!(
-                    "unknown method `{preset}`: use one of {}",
-                    preset_names().join(", ")
-                ),
-            })?;
+        let components = self::preset(preset).ok_or_else(|| ConfigError::Invalid {
+            key: "method".into(),
+            message: format!(
+                "unknown method `{preset}`: use one of {}",
+                preset_names().join(", ")
+            ),
+        })?;
         let mut layers = Layers::from_str(DEFAULTS, "learn defaults")?;
         let row = toml::to_string(&components).expect("components serialise");
         layers.overlay_str(&format!("[method]\n{row}"), &format!("preset {preset}"))?;

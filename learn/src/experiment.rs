@@ -240,23 +240,21 @@ fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
     let out = match read_json::<ScenarioYardsticks>(&path) {
         // Written before the other games' yardsticks were measured: add the missing ones.
         Some(mut found) => {
-            let have = |name: &str| found.yardsticks.iter().any(|y| y.name == name);
-            let games = other_games(grid, scenario)?;
-            let complete = games.iter().all(|spec| {
-                own_game_yardsticks().iter().all(|y| {
-                    have(&report::yardstick_name(
-                        y.name(),
-                        spec.game.macro_actions.timing,
-                    ))
-                })
-            });
-            if complete {
+            let mut missing = Vec::new();
+            for spec in other_games(grid, scenario)? {
+                let timing = spec.game.macro_actions.timing;
+                let ys: Vec<Yardstick> = own_game_yardsticks()
+                    .into_iter()
+                    .filter(|y| {
+                        let name = report::yardstick_name(y.name(), timing);
+                        !found.yardsticks.iter().any(|f| f.name == name)
+                    })
+                    .collect();
+                missing.extend(yardsticks_in(grid, &spec, scenario, &ys)?);
+            }
+            if missing.is_empty() {
                 return Ok(found);
             }
-            let missing: Vec<YardstickResult> = other_games_yardsticks(grid, scenario)?
-                .into_iter()
-                .filter(|y| !have(&y.name))
-                .collect();
             found.yardsticks.extend(missing);
             found
         }
@@ -335,9 +333,12 @@ fn yardsticks_in(
 }
 
 /// The yardsticks measured in every macro-action game of a grid, the event-driven one
-/// included ([`report::OWN_GAME_YARDSTICKS`] names them).
-fn own_game_yardsticks() -> [Yardstick; 2] {
-    [Yardstick::Chase, Yardstick::Rule(Default::default())]
+/// included: those [`report::OWN_GAME_YARDSTICKS`] names.
+fn own_game_yardsticks() -> Vec<Yardstick> {
+    report::OWN_GAME_YARDSTICKS
+        .iter()
+        .filter_map(|name| Yardstick::parse(name).ok())
+        .collect()
 }
 
 /// The specs of the macro-action games other than the event-driven one that the grid's

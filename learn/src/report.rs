@@ -305,10 +305,7 @@ pub fn yardstick_name(base: &str, timing: swarm_sim::config::Timing) -> String {
 
 /// The macro-action timing a method's preset plays (None for a name that is no preset).
 fn method_timing(method: &str) -> Option<crate::config::Timing> {
-    crate::config::PRESETS
-        .iter()
-        .find(|(name, _)| *name == method)
-        .map(|(_, c)| c.timing)
+    crate::config::preset(method).map(|c| c.timing)
 }
 
 /// The yardstick `base` of the game `method` plays, when one was measured at
@@ -879,6 +876,27 @@ fn wins01(wins: &[bool], l: usize) -> Vec<f64> {
     wins[..l].iter().map(|&w| f64::from(u8::from(w))).collect()
 }
 
+/// D[s][l] = win(l) - win_g(s, l) of a policy evaluated once (a yardstick, the bound)
+/// against every seed of group `g`, over the protocol layouts both have (the common
+/// prefix).
+fn once_against_group(wins: &[bool], g: &Group) -> Vec<Vec<f64>> {
+    let l = g
+        .by_seed
+        .values()
+        .map(|c| c.eval.wins.len())
+        .min()
+        .unwrap_or(0)
+        .min(wins.len());
+    let y = wins01(wins, l);
+    g.by_seed
+        .values()
+        .map(|c| {
+            let r = wins01(&c.eval.wins, l);
+            y.iter().zip(&r).map(|(a, b)| a - b).collect()
+        })
+        .collect()
+}
+
 /// D[s][l] = win_a(s, l) - win_b(s, l) over the seeds both groups have and the
 /// protocol layouts both evaluations have (the common prefix).
 fn method_matrix(a: &Group, b: &Group) -> Vec<Vec<f64>> {
@@ -987,24 +1005,9 @@ pub fn paired_differences(
         ));
     }
     let against_ours = |scenario: &str, other: &[bool]| -> Vec<Vec<f64>> {
-        let Some(ours) = find_group(&groups, REFERENCE_METHOD, scenario) else {
-            return Vec::new();
-        };
-        let l = ours
-            .by_seed
-            .values()
-            .map(|o| o.eval.wins.len())
-            .min()
-            .unwrap_or(0)
-            .min(other.len());
-        let y = wins01(other, l);
-        ours.by_seed
-            .values()
-            .map(|o| {
-                let r = wins01(&o.eval.wins, l);
-                y.iter().zip(&r).map(|(a, b)| a - b).collect()
-            })
-            .collect()
+        find_group(&groups, REFERENCE_METHOD, scenario)
+            .map(|ours| once_against_group(other, ours))
+            .unwrap_or_default()
     };
     for y in sorted_yardsticks(yardsticks) {
         let d = against_ours(&y.scenario, &y.eval.wins);
@@ -1030,21 +1033,11 @@ pub fn own_game_differences(
         let Some(y) = own_game_yardstick(g.method, base, g.scenario, yardsticks) else {
             continue;
         };
-        let l = g
-            .by_seed
-            .values()
-            .map(|c| c.eval.wins.len())
-            .min()
-            .unwrap_or(0)
-            .min(y.eval.wins.len());
-        let yw = wins01(&y.eval.wins, l);
-        let d: Vec<Vec<f64>> = g
-            .by_seed
-            .values()
-            .map(|c| {
-                let m = wins01(&c.eval.wins, l);
-                m.iter().zip(&yw).map(|(a, b)| a - b).collect()
-            })
+        // The method minus the yardstick: the yardstick-minus-method matrix negated
+        // (exactly, entry by entry).
+        let d: Vec<Vec<f64>> = once_against_group(&y.eval.wins, g)
+            .into_iter()
+            .map(|row| row.into_iter().map(|x| -x).collect())
             .collect();
         let name = format!("{} − {}", g.method, y.name);
         out.extend(difference(&name, RowKind::Method, g.scenario, &d));

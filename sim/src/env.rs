@@ -622,7 +622,7 @@ impl Env {
                 let by_sync = timing == Timing::Sync && sync_now;
                 let by_step = timing == Timing::Primitive;
                 ended[i] = !r.alive || by_event || by_sync || by_step;
-                disengaged = !r.alive || condition || by_step;
+                disengaged = condition || by_step; // (a dead robot is never engaged)
             }
             let engaged = r.alive && r.macro_action.is_engaging() && !disengaged;
             self.world.robots[i].engaged = engaged;
