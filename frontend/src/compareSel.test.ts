@@ -1,7 +1,7 @@
 // Unit tests of the compare view's URL state and its split into Fig. 2 / Fig. 3 panels.
 
 import { describe, expect, it } from "vitest";
-import { methodColour, panels, parseSelection, selectionQuery } from "./compareSel";
+import { methodColour, panels, panelYardsticks, parseSelection, selectionQuery } from "./compareSel";
 
 describe("compare selection", () => {
   it("reads and writes the URL, dropping malformed values", () => {
@@ -25,10 +25,24 @@ describe("compare selection", () => {
     ]);
     // Only ours and ablations: one Fig. 3 panel.
     expect(panels([{ method: "ours", scenario: "v8" }, { method: "no_edm", scenario: "v8" }])).toEqual([{ scenario: "v8", figure: 3, methods: ["ours", "no_edm"] }]);
+    // A baseline beside ablations, without ours, still gets its Fig. 2.
+    expect(panels([{ method: "smarl", scenario: "v8" }, { method: "no_edm", scenario: "v8" }])).toEqual([
+      { scenario: "v8", figure: 2, methods: ["smarl"] },
+      { scenario: "v8", figure: 3, methods: ["no_edm"] },
+    ]);
   });
 
   it("colours methods as the report's figures do", () => {
     expect(methodColour("ours")).toBe("rgb(214,39,40)");
     expect(methodColour("custom")).toBe(methodColour("custom"));
+  });
+
+  it("draws the yardsticks of the game without EDM only beside a method that plays it", () => {
+    const ys = ["random", "chase", "rule", "chase_sync", "rule_sync"].map((name) => ({ name, scenario: "v8" }));
+    const timing: Record<string, string> = { ours: "event", smarl: "primitive", no_edm: "sync" };
+    const names = (methods: string[]) => panelYardsticks(ys, methods, (m) => timing[m]).map((y) => y.name);
+    expect(names(["ours", "smarl"])).toEqual(["random", "chase", "rule"]);
+    expect(names(["ours", "no_edm"])).toEqual(["random", "chase", "rule", "chase_sync", "rule_sync"]);
+    expect(names(["mine"])).toEqual(["random", "chase", "rule"]);
   });
 });

@@ -81,7 +81,8 @@ export interface Panel {
 /**
  * The panels for the methods present at each scale: Fig. 2 with every method that is
  * not an ablation (ours, baselines, others), Fig. 3 with ours and the ablations when
- * any ablation is there; a scale with only ablations gets only Fig. 3.
+ * any ablation is there; a scale with only ablations (with or without ours) gets only
+ * Fig. 3.
  */
 export function panels(present: { method: string; scenario: string }[]): Panel[] {
   const by = new Map<string, Set<string>>();
@@ -91,8 +92,24 @@ export function panels(present: { method: string; scenario: string }[]): Panel[]
     const ms = [...by.get(scenario)!].sort(methodOrder);
     const abl = ms.filter((m) => ABLATIONS.includes(m) && m !== "ours");
     const fig2 = ms.filter((m) => !abl.includes(m));
-    if (fig2.length && (fig2.length > 1 || !abl.length)) out.push({ scenario, figure: 2, methods: fig2 });
+    // Ours alone beside ablations is Fig. 3's, not a panel of its own.
+    if (fig2.some((m) => m !== "ours") || (fig2.length && !abl.length)) out.push({ scenario, figure: 2, methods: fig2 });
     if (abl.length) out.push({ scenario, figure: 3, methods: ms.filter((m) => m === "ours" || abl.includes(m)) });
   }
   return out;
+}
+
+/** Whether a yardstick was played in the game without EDM (`chase_sync`, `rule_sync`). */
+export function isSyncYardstick(name: string): boolean {
+  return name.endsWith("_sync");
+}
+
+/**
+ * The yardsticks a panel draws, as the report's figures do: those of the game without
+ * EDM only beside a method whose preset plays that game (`timing` "sync", `no_edm`);
+ * `timingOf` gives a method's preset timing, undefined for a name with no preset.
+ */
+export function panelYardsticks<Y extends { name: string }>(yardsticks: Y[], methods: string[], timingOf: (method: string) => string | undefined): Y[] {
+  const syncShown = methods.some((m) => timingOf(m) === "sync");
+  return yardsticks.filter((y) => syncShown || !isSyncYardstick(y.name));
 }

@@ -8,7 +8,7 @@ import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import { ApiError, get, type Batch, type Page, type Preset, type Run, type Scenarios } from "../api";
 import { align, bands, commonWidth, toCsv, type BandKind, type BandPoint, type RunBuckets } from "../bands";
-import { methodColour, methodOrder, panels, parseSelection, scaleOrder, selectionQuery, type Panel, type Selection } from "../compareSel";
+import { methodColour, methodOrder, panels, panelYardsticks, parseSelection, scaleOrder, selectionQuery, type Panel, type Selection } from "../compareSel";
 import { fill, h } from "../dom";
 import { num, pct } from "../format";
 
@@ -64,7 +64,16 @@ const METRICS: [string, string][] = [
 /** Whole-episode tick steps for the x axis. */
 const EPISODE_INCRS = [1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 2500, 5000, 10000, 20000, 50000, 100000, 200000, 500000, 1000000];
 
-const YARD_DASH: Record<string, number[]> = { random: [4, 4], chase: [10, 6], rule: [18, 6], bound: [6, 3] };
+/** The report's yardstick lines (learn/src/report.rs, `yardstick_style`): the game without EDM's in teal. */
+const YARD_STYLE: Record<string, { colour: string; dash: number[] }> = {
+  random: { colour: "#475569", dash: [4, 4] },
+  chase: { colour: "#475569", dash: [10, 6] },
+  rule: { colour: "#475569", dash: [18, 6] },
+  chase_sync: { colour: "rgb(23,150,165)", dash: [10, 6] },
+  rule_sync: { colour: "rgb(10,95,105)", dash: [18, 6] },
+  bound: { colour: "#475569", dash: [6, 3] },
+};
+const yardStyle = (name: string) => YARD_STYLE[name] ?? { colour: "#475569", dash: [2, 4] };
 
 export function compareView(root: HTMLElement): () => void {
   let alive = true;
@@ -76,6 +85,9 @@ export function compareView(root: HTMLElement): () => void {
   let runs: Run[] = [];
   let curves = new Map<number, Record<string, RunBuckets>>();
   let report: Report | null = null;
+  // Each preset's timing, for the yardsticks of the game a panel's methods play.
+  let timings = new Map<string, string>();
+  const presets = get<Preset[]>("/presets");
   let plots: uPlot[] = [];
   let plotted: Parameters<typeof toCsv>[0] = [];
   let load = 0;
@@ -113,7 +125,7 @@ export function compareView(root: HTMLElement): () => void {
   }
 
   async function setupPick(): Promise<void> {
-    const [presets, sc, batches] = await Promise.all([get<Preset[]>("/presets"), get<Scenarios>("/scenarios"), get<Page<Batch>>("/batches?limit=100")]);
+    const [ps, sc, batches] = await Promise.all([presets, get<Scenarios>("/scenarios"), get<Page<Batch>>("/batches?limit=100")]);
     if (!alive) return;
     const batch = h("select", { name: "batch", "aria-label": "batch" }, h("option", { value: "" }, "no batch"), batches.items.map((b) => h("option", { value: b.id }, `batch #${b.id} (${b.cells_done}/${b.cells} cells, ${b.status})`)));
     batch.value = sel.batch;
@@ -123,7 +135,7 @@ export function compareView(root: HTMLElement): () => void {
     fill(
       pick,
       h("div.row", {}, h("label", {}, h("span", {}, "batch"), batch), h("span.muted", {}, "or")),
-      h("div.row", {}, h("label", {}, h("span", {}, "methods")), checks("method", presets.map((p) => p.name), sel.methods)),
+      h("div.row", {}, h("label", {}, h("span", {}, "methods")), checks("method", ps.map((p) => p.name), sel.methods)),
       h("div.row", {}, h("label", {}, h("span", {}, "scales")), checks("scenario", scales, sel.scenarios)),
       sel.runs.length ? h("p.small", {}, `runs ${sel.runs.map((r) => `#${r}`).join(", ")} (from the runs table)`) : null,
       h("button", { type: "submit" }, "Compare"),
@@ -184,6 +196,7 @@ export function compareView(root: HTMLElement): () => void {
     if (sel.batch) {
       try {
         report = await get<Report>(`/batches/${sel.batch}/report`);
+        timings = new Map((await presets).map((p) => [p.name, p.timing]));
       } catch (e) {
         note.dataset.reportError = e instanceof ApiError ? e.message : String(e);
       }
@@ -251,10 +264,12 @@ export function compareView(root: HTMLElement): () => void {
         }
         plotted.push({ method: d.method, scenario: p.scenario, metric, kind, width: d.width, episode: d.episode, band: d.band });
       }
-      // Reference lines: the batch's yardsticks (and the winnable bound for the win rate) at this scale.
+      // Reference lines: the batch's yardsticks of the games this panel's methods play
+      // (and the winnable bound for the win rate) at this scale.
       const refs: { name: string; value: number }[] = [];
       if (report) {
-        for (const y of report.yardsticks.filter((y) => y.scenario === p.scenario)) {
+        const atScale = report.yardsticks.filter((y) => y.scenario === p.scenario);
+        for (const y of panelYardsticks(atScale, p.methods, (m) => timings.get(m))) {
           const v = metric === "win" ? y.win_rate : y.return;
           if (v !== null && Number.isFinite(v)) refs.push({ name: y.name, value: v });
         }
@@ -262,7 +277,8 @@ export function compareView(root: HTMLElement): () => void {
       }
       for (const r of refs) {
         cols.push(xs.map(() => r.value));
-        series.push({ label: `${r.name} ${metric === "win" ? pct(r.value) : num(r.value)}`, stroke: "#475569", width: 1.5, dash: YARD_DASH[r.name] ?? [2, 4], points: { show: false } });
+        const st = yardStyle(r.name);
+        series.push({ label: `${r.name} ${metric === "win" ? pct(r.value) : num(r.value)}`, stroke: st.colour, width: 1.5, dash: st.dash, points: { show: false } });
       }
       const title = `Fig. ${p.figure} · ${p.scenario}: ${p.figure === 2 ? "methods" : "ablations"} (${label}, ${kind === "std" ? "± 1 std" : "95 % CI"}, EMA ${alpha.toFixed(2)})`;
       const box = h("div.chart", { "data-testid": "compare-chart", "data-scenario": p.scenario, "data-figure": p.figure, "data-methods": data.length, "data-bands": bandOpts.length, "data-refs": refs.length });
@@ -289,7 +305,7 @@ export function compareView(root: HTMLElement): () => void {
       });
       const legend = [
         ...data.map((d) => ({ label: `${d.method} (${d.seeds} seed${d.seeds === 1 ? "" : "s"})`, colour: methodColour(d.method) })),
-        ...refs.map((r) => ({ label: `${r.name} ${metric === "win" ? pct(r.value) : num(r.value)}`, colour: "#475569", dash: YARD_DASH[r.name] ?? [2, 4] })),
+        ...refs.map((r) => ({ label: `${r.name} ${metric === "win" ? pct(r.value) : num(r.value)}`, ...yardStyle(r.name) })),
       ];
       png.addEventListener("click", () => exportPng(plot, title, legend, `${p.scenario}-fig${p.figure}-${metric}.png`));
       plots.push(plot);
