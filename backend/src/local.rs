@@ -220,8 +220,8 @@ pub fn experiment(
         let cells = store.batch_cells(batch, &grid).await.map_err(runtime)?;
         let (mut yardsticks, mut bounds) = (Vec::new(), Vec::new());
         for y in store.yardsticks(batch).await.map_err(runtime)? {
+            bounds.extend(y.bounds().cloned());
             yardsticks.extend(y.yardsticks);
-            bounds.extend(y.bound);
         }
         store.pool.close().await;
         let summary = swarm_learn::report::write_report(out, grid.budget, &cells, &yardsticks, &bounds).map_err(|e| runtime(format!("{}: {e}", out.display())))?;

@@ -188,11 +188,23 @@ impl Grid {
 }
 
 /// The yardsticks of one scenario: random, chase and rule on the protocol's layouts
-/// and on the validation layouts of the curves, and the winnable bound.
+/// and on the validation layouts of the curves, and the winnable bound; chase, the
+/// rule and the bound also in each other macro-action game of the grid.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScenarioYardsticks {
     pub yardsticks: Vec<YardstickResult>,
+    /// The bound in the event-driven game.
     pub bound: Option<BoundResult>,
+    /// The bound in each other macro-action game (`bound_sync`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub other_bounds: Vec<BoundResult>,
+}
+
+impl ScenarioYardsticks {
+    /// Every bound: the event-driven game's, then the others.
+    pub fn bounds(&self) -> impl Iterator<Item = &BoundResult> {
+        self.bound.iter().chain(&self.other_bounds)
+    }
 }
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Option<T> {
@@ -240,7 +252,7 @@ fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
     let out = match read_json::<ScenarioYardsticks>(&path) {
         // Written before the other games' yardsticks were measured: add the missing ones.
         Some(mut found) => {
-            let mut missing = Vec::new();
+            let (mut missing, mut missing_bounds) = (Vec::new(), Vec::new());
             for spec in other_games(grid, scenario)? {
                 let timing = spec.game.macro_actions.timing;
                 let ys: Vec<Yardstick> = own_game_yardsticks()
@@ -251,11 +263,16 @@ fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
                     })
                     .collect();
                 missing.extend(yardsticks_in(grid, &spec, scenario, &ys)?);
+                let name = report::yardstick_name(report::BOUND_NAME, timing);
+                if found.bound.is_some() && !found.other_bounds.iter().any(|b| b.name == name) {
+                    missing_bounds.extend(bound_in(grid, &spec, scenario)?);
+                }
             }
-            if missing.is_empty() {
+            if missing.is_empty() && missing_bounds.is_empty() {
                 return Ok(found);
             }
             found.yardsticks.extend(missing);
+            found.other_bounds.extend(missing_bounds);
             found
         }
         None => measure_yardsticks(grid, scenario)?,
@@ -281,28 +298,49 @@ pub fn measure_yardsticks(grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
             Yardstick::Rule(Default::default()),
         ],
     )?;
-    // ...and chase and the rule also in each other macro-action game of the grid.
-    results.extend(other_games_yardsticks(grid, scenario)?);
-    let bound = if grid.bound_tries > 0 {
-        let sc = spec.scenario()?;
-        let env = spec.env(&sc)?;
-        let seeds: Vec<u64> = (0..grid.eval.total())
-            .map(|k| grid.eval.episode(k))
-            .collect();
-        let found = bound_layouts(&env, &seeds, grid.bound_tries, |_| {})?;
-        Some(BoundResult {
-            scenario: scenario.to_string(),
-            tries: grid.bound_tries,
-            won: found.iter().map(|f| f.best() == Outcome::Win).collect(),
-            drawn: found.iter().map(|f| f.best() == Outcome::Draw).collect(),
-        })
-    } else {
-        None
-    };
+    // ...and chase, the rule and the bound also in each other macro-action game of the
+    // grid: without them `no_edm` would be read against another game's, and in the sync
+    // game always chase wins more (docs/results/learning.md, "The decision schedule").
+    let mut other_bounds = Vec::new();
+    for other in other_games(grid, scenario)? {
+        results.extend(yardsticks_in(
+            grid,
+            &other,
+            scenario,
+            &own_game_yardsticks(),
+        )?);
+        other_bounds.extend(bound_in(grid, &other, scenario)?);
+    }
     Ok(ScenarioYardsticks {
         yardsticks: results,
-        bound,
+        bound: bound_in(grid, &spec, scenario)?,
+        other_bounds,
     })
+}
+
+/// The winnable bound on the protocol's layouts in `spec`'s game, named for that game
+/// (`bound`, `bound_sync`); None when the grid measures no bound.
+fn bound_in(
+    grid: &Grid,
+    spec: &RunSpec,
+    scenario: &str,
+) -> Result<Option<BoundResult>, LearnError> {
+    if grid.bound_tries == 0 {
+        return Ok(None);
+    }
+    let sc = spec.scenario()?;
+    let env = spec.env(&sc)?;
+    let seeds: Vec<u64> = (0..grid.eval.total())
+        .map(|k| grid.eval.episode(k))
+        .collect();
+    let found = bound_layouts(&env, &seeds, grid.bound_tries, |_| {})?;
+    Ok(Some(BoundResult {
+        name: report::yardstick_name(report::BOUND_NAME, spec.game.macro_actions.timing),
+        scenario: scenario.to_string(),
+        tries: grid.bound_tries,
+        won: found.iter().map(|f| f.best() == Outcome::Win).collect(),
+        drawn: found.iter().map(|f| f.best() == Outcome::Draw).collect(),
+    }))
 }
 
 /// `ys` played in `spec`'s game on the protocol's and the validation layouts, named
@@ -353,22 +391,6 @@ fn other_games(grid: &Grid, scenario: &str) -> Result<Vec<RunSpec>, LearnError> 
         if !known && !matches!(timing, Timing::Event | Timing::Primitive) {
             out.push(spec);
         }
-    }
-    Ok(out)
-}
-
-/// Always chase and the rule in each game of [`other_games`]. Without them `no_edm`
-/// would be read against yardsticks of another game, and in the sync game always
-/// chase wins more (docs/results/table2-long/README.md).
-fn other_games_yardsticks(grid: &Grid, scenario: &str) -> Result<Vec<YardstickResult>, LearnError> {
-    let mut out = Vec::new();
-    for spec in other_games(grid, scenario)? {
-        out.extend(yardsticks_in(
-            grid,
-            &spec,
-            scenario,
-            &own_game_yardsticks(),
-        )?);
     }
     Ok(out)
 }
@@ -457,8 +479,8 @@ pub fn write_report(dir: &Path, grid: &Grid) -> Result<ReportSummary, LearnError
         if let Some(y) =
             read_json::<ScenarioYardsticks>(&dir.join("yardsticks").join(format!("{s}.json")))
         {
+            bounds.extend(y.bounds().cloned());
             ys.extend(y.yardsticks);
-            bounds.extend(y.bound);
         }
     }
     report::write_report(dir, grid.budget, &cells, &ys, &bounds).map_err(|e| LearnError::io(dir, e))

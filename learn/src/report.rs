@@ -94,6 +94,10 @@ pub struct YardstickResult {
 /// The winnable bound on the protocol's layouts: per layout, some try won / drew at best.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoundResult {
+    /// `bound` in the event-driven game, `bound_sync` in the game without EDM
+    /// ([`yardstick_name`]); a file written before the other games' bounds says none.
+    #[serde(default = "bound_name")]
+    pub name: String,
     pub scenario: String,
     pub tries: u64,
     pub won: Vec<bool>,
@@ -192,8 +196,13 @@ pub const YARDSTICK_ORDER: [&str; 5] = ["random", "chase", "rule", "chase_sync",
 /// The yardsticks that the harness also measures in each other macro-action game a
 /// grid's methods play, so that every method is read against them in its own game.
 pub const OWN_GAME_YARDSTICKS: [&str; 2] = ["chase", "rule"];
-/// Name of the winnable bound's row.
+/// Name of the winnable bound's row (in the event-driven game; `bound_sync` in the
+/// game without EDM).
 pub const BOUND_NAME: &str = "bound";
+
+fn bound_name() -> String {
+    BOUND_NAME.to_string()
+}
 /// Header of `table2.csv`.
 pub const TABLE2_HEADER: &str = "method,scenario,seeds,return_mean,return_std,train_minutes_mean,train_minutes_std,win_rate_mean,win_rate_std";
 /// Header of `curves.csv`.
@@ -472,14 +481,19 @@ fn sorted_yardsticks(yardsticks: &[YardstickResult]) -> Vec<&YardstickResult> {
     out
 }
 
-/// The bounds, the first of each scenario, by scale.
+/// The bounds, the first of each game and scenario: `bound` before `bound_sync`, each
+/// by scale.
 fn sorted_bounds(bounds: &[BoundResult]) -> Vec<&BoundResult> {
     let mut seen = BTreeSet::new();
     let mut out: Vec<&BoundResult> = bounds
         .iter()
-        .filter(|b| seen.insert(b.scenario.as_str()))
+        .filter(|b| seen.insert((b.name.as_str(), b.scenario.as_str())))
         .collect();
-    out.sort_by(|a, b| compare_scenarios(&a.scenario, &b.scenario));
+    out.sort_by(|a, b| {
+        (a.name != BOUND_NAME, a.name.as_str())
+            .cmp(&(b.name != BOUND_NAME, b.name.as_str()))
+            .then(compare_scenarios(&a.scenario, &b.scenario))
+    });
     out
 }
 
@@ -561,7 +575,7 @@ pub fn table_rows(
     for b in sorted_bounds(bounds) {
         rows.push(Row {
             kind: RowKind::Bound,
-            method: BOUND_NAME.to_string(),
+            method: b.name.clone(),
             scenario: b.scenario.clone(),
             seeds: None,
             return_mean: None,
@@ -1015,7 +1029,7 @@ pub fn paired_differences(
     }
     for b in sorted_bounds(bounds) {
         let d = against_ours(&b.scenario, &b.won);
-        out.extend(difference(BOUND_NAME, RowKind::Bound, &b.scenario, &d));
+        out.extend(difference(&b.name, RowKind::Bound, &b.scenario, &d));
     }
     out
 }
@@ -1194,9 +1208,10 @@ fn counts_markdown(
                 range_text(&y_layouts)
             ));
         }
-        if let Some(b) = bnds.iter().find(|b| b.scenario == scenario) {
+        for b in bnds.iter().filter(|b| b.scenario == scenario) {
             parts.push(format!(
-                "bound: {} tries per layout on {} layouts",
+                "{}: {} tries per layout on {} layouts",
+                b.name,
                 b.tries,
                 b.won.len()
             ));
@@ -1503,6 +1518,7 @@ fn yardstick_style(name: &str) -> (RGBColor, (u32, u32)) {
         "chase_sync" => (RGBColor(23, 150, 165), (10, 6)),
         "rule_sync" => (RGBColor(10, 95, 105), (18, 6)),
         BOUND_NAME => (RGBColor(0, 0, 0), (6, 3)),
+        "bound_sync" => (RGBColor(10, 95, 105), (6, 3)),
         _ => (RGBColor(120, 120, 120), (2, 4)),
     }
 }
@@ -1637,11 +1653,14 @@ fn build_figure(
             win,
         });
     }
-    if let Some(b) = bounds.iter().find(|b| b.scenario == scenario) {
-        let (color, dash) = yardstick_style(BOUND_NAME);
+    for b in bounds
+        .iter()
+        .filter(|b| b.scenario == scenario && (sync_shown || !is_sync_yardstick(&b.name)))
+    {
+        let (color, dash) = yardstick_style(&b.name);
         yards.push(FigYard {
-            name: BOUND_NAME.to_string(),
-            legend: "bound (winnable, protocol layouts)".to_string(),
+            name: b.name.clone(),
+            legend: format!("{} (winnable, protocol layouts)", b.name),
             color,
             dash,
             ret: None,
@@ -1919,7 +1938,7 @@ fn draw_figure<DB: DrawingBackend>(
                 let v = if ret { y.ret } else { y.win }?;
                 let label = if ret {
                     format!("{} {v:.1}", y.name)
-                } else if y.name == BOUND_NAME {
+                } else if y.name.starts_with(BOUND_NAME) {
                     format!("{} ≥{v:.0}%", y.name)
                 } else {
                     format!("{} {v:.0}%", y.name)
@@ -2245,6 +2264,7 @@ mod tests {
             }),
         }];
         let bounds = vec![BoundResult {
+            name: BOUND_NAME.into(),
             scenario: "v4".into(),
             tries: 1000,
             won: vec![true, true, true, false],
@@ -2309,6 +2329,45 @@ mod tests {
         assert_eq!(method_timing("no_edm"), Some(crate::config::Timing::Sync));
         assert_eq!(method_timing("ours"), Some(crate::config::Timing::Event));
         assert_eq!(method_timing("mine"), None);
+    }
+
+    #[test]
+    fn each_game_has_its_bound_row_the_event_driven_one_first() {
+        let b = |name: &str, scenario: &str, won: &[bool]| BoundResult {
+            name: name.into(),
+            scenario: scenario.into(),
+            tries: 10,
+            won: won.to_vec(),
+            drawn: vec![false; won.len()],
+        };
+        let bounds = vec![
+            b("bound_sync", "v4", &[true, true]),
+            b("bound", "v8", &[true, false]),
+            b("bound", "v4", &[false, true]),
+            // A second bound of one game and scale: the first one counts.
+            b("bound", "v4", &[false, false]),
+        ];
+        let rows: Vec<(String, String, Option<f64>)> = table_rows(&[], &[], &bounds)
+            .into_iter()
+            .map(|r| (r.method, r.scenario, r.win_rate_mean))
+            .collect();
+        assert_eq!(
+            rows,
+            [
+                ("bound".to_string(), "v4".to_string(), Some(0.5)),
+                ("bound".to_string(), "v8".to_string(), Some(0.5)),
+                ("bound_sync".to_string(), "v4".to_string(), Some(1.0)),
+            ]
+        );
+        // A bound written before the other games' reads as the event-driven one.
+        let old: BoundResult =
+            serde_json::from_str(r#"{"scenario":"v4","tries":1,"won":[true],"drawn":[false]}"#)
+                .unwrap();
+        assert_eq!(old.name, BOUND_NAME);
+        assert_eq!(
+            yardstick_name(BOUND_NAME, swarm_sim::config::Timing::Sync),
+            "bound_sync"
+        );
     }
 
     fn temp_dir(name: &str) -> std::path::PathBuf {
@@ -2701,6 +2760,7 @@ mod tests {
             }),
         };
         let b = BoundResult {
+            name: BOUND_NAME.into(),
             scenario: "v99".into(),
             tries: 0,
             won: vec![],
@@ -2838,6 +2898,7 @@ mod tests {
             }
             let won: Vec<bool> = (0..layouts).map(|_| rng.random_bool(bound)).collect();
             bounds.push(BoundResult {
+                name: BOUND_NAME.into(),
                 scenario: scenario.into(),
                 tries: 1000,
                 drawn: won.iter().map(|w| !w).collect(),

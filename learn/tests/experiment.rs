@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use swarm_learn::eval::{evaluate_yardstick, Seeds};
 use swarm_learn::experiment::{run, Event, Grid, ScenarioYardsticks};
 use swarm_learn::RunSpec;
-use swarm_sim::yardstick::Yardstick;
+use swarm_sim::yardstick::{bound_layouts, Yardstick};
 
 mod common;
 use common::{temp, tiny};
@@ -148,11 +148,10 @@ fn bad_grids_are_refused_before_anything_runs() {
 }
 
 #[test]
-fn no_edm_is_read_against_chase_and_the_rule_of_its_own_game_even_on_a_resumed_grid() {
+fn no_edm_is_read_against_chase_the_rule_and_the_bound_of_its_own_game_even_on_a_resumed_grid() {
     let dir = temp("experiment-sync");
     let mut g = grid(1);
     g.methods = vec!["ours".into(), "no_edm".into()];
-    g.bound_tries = 0;
     run_grid(&dir, &g);
 
     // chase_sync and rule_sync are the yardsticks played in no_edm's game, on the same
@@ -189,8 +188,21 @@ fn no_edm_is_read_against_chase_and_the_rule_of_its_own_game_even_on_a_resumed_g
             .collect();
         assert_eq!(measured.eval.returns, returns, "{name}");
     }
+    // bound_sync is the bound's search in no_edm's game, on the same layouts.
+    let sc = sync.scenario().unwrap();
+    let layouts: Vec<u64> = (0..g.eval.total()).map(|k| g.eval.episode(k)).collect();
+    let by_hand = bound_layouts(&sync.env(&sc).unwrap(), &layouts, g.bound_tries, |_| {}).unwrap();
+    let won: Vec<bool> = by_hand
+        .iter()
+        .map(|b| b.best() == swarm_sim::Outcome::Win)
+        .collect();
+    assert_eq!(ys.bound.as_ref().unwrap().name, "bound");
+    assert_eq!(ys.other_bounds.len(), 1);
+    assert_eq!(ys.other_bounds[0].name, "bound_sync");
+    assert_eq!(ys.other_bounds[0].won, won);
 
     let md = std::fs::read_to_string(dir.join("table2.md")).unwrap();
+    assert!(md.contains("| bound_sync |"), "{md}");
     assert!(md.contains("| no_edm − chase_sync |"), "{md}");
     assert!(md.contains("| ours − chase |"), "{md}");
     assert!(md.contains("| no_edm − rule_sync |"), "{md}");
@@ -199,6 +211,7 @@ fn no_edm_is_read_against_chase_and_the_rule_of_its_own_game_even_on_a_resumed_g
     // on its next run, the same, and the rest of the file is left as it was.
     let mut old = ys.clone();
     old.yardsticks.retain(|y| !y.name.ends_with("_sync"));
+    old.other_bounds.clear();
     std::fs::write(&path, serde_json::to_string_pretty(&old).unwrap()).unwrap();
     let (plans, trained) = run_grid(&dir, &g);
     assert_eq!(plans, vec![(0, 2)]);

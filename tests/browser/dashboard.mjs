@@ -433,11 +433,11 @@ try {
   await page.waitForTimeout(200);
   await shot("compare");
 
-  // A batch's yardsticks on its compare panels: those of the game without EDM (`_sync`)
-  // only beside no_edm, as in the report's figures. The batch is routed (its report and
+  // A batch's yardsticks and bounds on its compare panels: those of the game without EDM
+  // (`_sync`) only beside no_edm, as in the report's figures. The batch is routed (its report and
   // its runs list: the no_edm runs, one of them also as smarl) so that no yardsticks job runs.
   const yards = ["random", "chase", "rule", "chase_sync", "rule_sync"].map((name, i) => ({ name, scenario: "v4", win_rate: 0.1 * (i + 1), return: -50 + 10 * i }));
-  const fakeReport = { rows: [], differences: [], yardsticks: yards, bounds: [{ scenario: "v4", tries: 4, win_rate: 0.42 }], cells: 4, cells_done: 4, files: [] };
+  const fakeReport = { rows: [], differences: [], yardsticks: yards, bounds: [{ name: "bound", scenario: "v4", tries: 4, win_rate: 0.42 }, { name: "bound_sync", scenario: "v4", tries: 4, win_rate: 0.83 }], cells: 4, cells_done: 4, files: [] };
   const batchRuns = [...allDone, { ...allDone[0], method: "smarl" }];
   await page.route(/\/api\/v1\/batches\/999999\/report$/, (r) => r.fulfill({ json: fakeReport }));
   await page.route(/\/api\/v1\/runs\?batch=999999/, (r) => r.fulfill({ json: { items: batchRuns, total: batchRuns.length, limit: 500, offset: 0 } }));
@@ -445,7 +445,7 @@ try {
   await page.locator("[data-testid=compare-chart] canvas").nth(1).waitFor({ timeout: 10000 });
   const refsOf = async (figure) => Number(await page.locator(`[data-testid=compare-chart][data-figure="${figure}"]`).getAttribute("data-refs"));
   const fig3Legend = (await page.locator('[data-testid=compare-chart][data-figure="3"] .u-legend').textContent()) ?? "";
-  check((await refsOf(2)) === 4 && (await refsOf(3)) === 6 && /chase_sync 40/.test(fig3Legend), `the sync yardsticks are drawn beside no_edm only (Fig. 2: ${await refsOf(2)} lines, Fig. 3: ${await refsOf(3)}; ${fig3Legend.trim()})`);
+  check((await refsOf(2)) === 4 && (await refsOf(3)) === 7 && /chase_sync 40/.test(fig3Legend) && /bound_sync 83/.test(fig3Legend), `the sync yardsticks are drawn beside no_edm only (Fig. 2: ${await refsOf(2)} lines, Fig. 3: ${await refsOf(3)}; ${fig3Legend.trim()})`);
   await page.unrouteAll();
 
   // Side by side: two policies on one layout and seed, one timeline for both arenas.

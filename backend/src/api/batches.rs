@@ -330,8 +330,8 @@ async fn report(
         let _guard = lock.lock();
         let (mut yardsticks, mut bounds) = (Vec::new(), Vec::new());
         for y in ys {
+            bounds.extend(y.bounds().cloned());
             yardsticks.extend(y.yardsticks);
-            bounds.extend(y.bound);
         }
         swarm_learn::report::write_report(&dir, budget, &cells, &yardsticks, &bounds)
     })
@@ -354,7 +354,7 @@ pub async fn batch_report(State(st): State<AppState>, Id(id): Id) -> ApiResult<J
         "differences": summary.differences,
         "yardsticks": ys.iter().flat_map(|y| y.yardsticks.iter().map(|r| json!({"name": r.name, "scenario": r.scenario,
             "win_rate": swarm_learn::report::cell_win_rate(&r.eval), "return": swarm_learn::report::cell_return(&r.eval)}))).collect::<Vec<_>>(),
-        "bounds": ys.iter().filter_map(|y| y.bound.as_ref()).map(|bd| json!({"scenario": bd.scenario, "tries": bd.tries,
+        "bounds": ys.iter().flat_map(|y| y.bounds()).map(|bd| json!({"name": bd.name, "scenario": bd.scenario, "tries": bd.tries,
             "win_rate": bd.won.iter().filter(|w| **w).count() as f64 / bd.won.len().max(1) as f64})).collect::<Vec<_>>(),
         "cells": b.cells,
         "cells_done": b.cells_done,

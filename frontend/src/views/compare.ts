@@ -48,7 +48,8 @@ interface Report {
   rows: ReportRow[];
   differences: Difference[];
   yardsticks: { name: string; scenario: string; win_rate: number | null; return: number | null }[];
-  bounds: { scenario: string; tries: number; win_rate: number }[];
+  /** `bound` in the event-driven game, `bound_sync` in the game without EDM (absent: `bound`, an older server). */
+  bounds: { name?: string; scenario: string; tries: number; win_rate: number }[];
   cells: number;
   cells_done: number;
   files: string[];
@@ -72,6 +73,7 @@ const YARD_STYLE: Record<string, { colour: string; dash: number[] }> = {
   chase_sync: { colour: "rgb(23,150,165)", dash: [10, 6] },
   rule_sync: { colour: "rgb(10,95,105)", dash: [18, 6] },
   bound: { colour: "#475569", dash: [6, 3] },
+  bound_sync: { colour: "rgb(10,95,105)", dash: [6, 3] },
 };
 const yardStyle = (name: string) => YARD_STYLE[name] ?? { colour: "#475569", dash: [2, 4] };
 
@@ -273,7 +275,8 @@ export function compareView(root: HTMLElement): () => void {
           const v = metric === "win" ? y.win_rate : y.return;
           if (v !== null && Number.isFinite(v)) refs.push({ name: y.name, value: v });
         }
-        if (metric === "win") for (const b of report.bounds.filter((b) => b.scenario === p.scenario)) refs.push({ name: "bound", value: b.win_rate });
+        const bounds = report.bounds.filter((b) => b.scenario === p.scenario).map((b) => ({ ...b, name: b.name ?? "bound" }));
+        if (metric === "win") for (const b of panelYardsticks(bounds, p.methods, (m) => timings.get(m))) refs.push({ name: b.name, value: b.win_rate });
       }
       for (const r of refs) {
         cols.push(xs.map(() => r.value));
