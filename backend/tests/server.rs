@@ -410,6 +410,24 @@ async fn a_batch_of_six_cells_gives_six_jobs_that_all_finish() {
             "Table II has {m}: {report}"
         );
     }
+    // Every method against always chase and the rule of its own game, as in table2.md.
+    let own: Vec<(&str, &str, &str)> = report["own_game_differences"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| {
+            (
+                d["method"].as_str().unwrap(),
+                d["yardstick"].as_str().unwrap(),
+                d["scenario"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    for m in ["ours", "fd_hmarl"] {
+        for y in ["chase", "rule"] {
+            assert!(own.contains(&(m, y, "v4")), "{m} − {y}: {report}");
+        }
+    }
     assert!(report["files"]
         .as_array()
         .unwrap()

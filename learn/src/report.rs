@@ -158,12 +158,26 @@ pub struct PairedDifference {
     pub excludes_zero: bool,
 }
 
+/// A method against a yardstick of its own game ([`own_game_differences`]): the
+/// difference reads method minus `yardstick` (its `method` is the method's name).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OwnGameDifference {
+    /// `chase`, `rule`, or their names in the game without EDM (`chase_sync`, ...).
+    pub yardstick: String,
+    #[serde(flatten)]
+    pub difference: PairedDifference,
+}
+
 /// What [`write_report`] wrote: the rows of `table2.csv`, the paired differences of
-/// `table2.md` and the names of the files (relative to the report folder).
+/// `table2.md` (to `ours`, and of each method to the yardsticks of its own game) and
+/// the names of the files (relative to the report folder).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ReportSummary {
     pub rows: Vec<Row>,
     pub differences: Vec<PairedDifference>,
+    /// Every method against always chase, then against the rule, of its own game.
+    #[serde(default)]
+    pub own_game: Vec<OwnGameDifference>,
     pub files: Vec<String>,
 }
 
@@ -1036,12 +1050,12 @@ pub fn paired_differences(
 
 /// Each method against yardstick `base` (`chase`, `rule`) of its own game, per scale
 /// (see [`own_game_yardstick`]): D[s][l] = win_M(s, l) - win_Y(l) over every seed of
-/// the method and the protocol layouts both have; `method` reads "M − Y".
+/// the method and the protocol layouts both have.
 pub fn own_game_differences(
     cells: &[Cell],
     yardsticks: &[YardstickResult],
     base: &str,
-) -> Vec<PairedDifference> {
+) -> Vec<OwnGameDifference> {
     let mut out = Vec::new();
     for g in &group_cells(cells) {
         let Some(y) = own_game_yardstick(g.method, base, g.scenario, yardsticks) else {
@@ -1053,10 +1067,26 @@ pub fn own_game_differences(
             .into_iter()
             .map(|row| row.into_iter().map(|x| -x).collect())
             .collect();
-        let name = format!("{} − {}", g.method, y.name);
-        out.extend(difference(&name, RowKind::Method, g.scenario, &d));
+        out.extend(
+            difference(g.method, RowKind::Method, g.scenario, &d).map(|difference| {
+                OwnGameDifference {
+                    yardstick: y.name.clone(),
+                    difference,
+                }
+            }),
+        );
     }
     out
+}
+
+/// The own-game differences as rows of a paired table, labelled "M − Y".
+fn own_game_labelled(d: &[OwnGameDifference]) -> Vec<PairedDifference> {
+    d.iter()
+        .map(|o| PairedDifference {
+            method: format!("{} − {}", o.difference.method, o.yardstick),
+            ..o.difference.clone()
+        })
+        .collect()
 }
 
 /// The paired differences as a Markdown table: a row per method / yardstick, a column
@@ -1326,7 +1356,8 @@ fn report_markdown(
             );
         } else {
             let header = format!("| method − {base} |");
-            out.push_str(&paired_markdown(&d).replacen("| vs `ours` |", &header, 1));
+            let table = paired_markdown(&own_game_labelled(&d));
+            out.push_str(&table.replacen("| vs `ours` |", &header, 1));
             out.push('\n');
         }
     }
@@ -2129,9 +2160,14 @@ pub fn write_report(
     write("curves.csv", curves_csv(cells))?;
     write("eval_curves.csv", eval_curves_csv(cells))?;
     files.extend(write_figures(dir, cells, yardsticks, bounds)?);
+    let own_game = OWN_GAME_YARDSTICKS
+        .iter()
+        .flat_map(|base| own_game_differences(cells, yardsticks, base))
+        .collect();
     Ok(ReportSummary {
         rows,
         differences,
+        own_game,
         files,
     })
 }
@@ -2301,7 +2337,7 @@ mod tests {
             scenario: "v8".into(),
             ..yard("chase", &[0, 0, 0, 0])
         });
-        let d = own_game_differences(&cells, &yards, "chase");
+        let d = own_game_labelled(&own_game_differences(&cells, &yards, "chase"));
         let got: Vec<(&str, &str, u64, f64)> = d
             .iter()
             .map(|d| {
@@ -2322,6 +2358,16 @@ mod tests {
                 ("no_edm − chase_sync", "v4", 1, -0.25),
                 ("no_edm − chase", "v8", 1, 1.0),
             ]
+        );
+        // The API's form: the method and the yardstick apart.
+        let json = serde_json::to_value(&own_game_differences(&cells, &yards, "chase")[2]).unwrap();
+        assert_eq!(
+            (
+                json["method"].as_str(),
+                json["yardstick"].as_str(),
+                json["win_rate_diff"].as_f64()
+            ),
+            (Some("no_edm"), Some("chase_sync"), Some(-0.25))
         );
         assert!(own_game_differences(&cells, &yards, "rule").is_empty());
         // The sync yardsticks are drawn only beside a method that plays their game.

@@ -342,8 +342,9 @@ async fn report(
     Ok((b, summary, dir))
 }
 
-/// The batch's report: Table II rows, the paired differences to `ours`, the
-/// yardsticks and bounds, and the names of its files.
+/// The batch's report: Table II rows, the paired differences to `ours` and of each
+/// method to always chase and the rule of its own game, the yardsticks and bounds, and
+/// the names of its files.
 #[utoipa::path(get, path = "/api/v1/batches/{id}/report", tag = "batches", params(("id" = i64, Path)),
     responses((status = 200, body = Object), (status = "4XX", body = ErrorBody)))]
 pub async fn batch_report(State(st): State<AppState>, Id(id): Id) -> ApiResult<Json<Value>> {
@@ -352,6 +353,7 @@ pub async fn batch_report(State(st): State<AppState>, Id(id): Id) -> ApiResult<J
     Ok(Json(json!({
         "rows": summary.rows,
         "differences": summary.differences,
+        "own_game_differences": summary.own_game,
         "yardsticks": ys.iter().flat_map(|y| y.yardsticks.iter().map(|r| json!({"name": r.name, "scenario": r.scenario,
             "win_rate": swarm_learn::report::cell_win_rate(&r.eval), "return": swarm_learn::report::cell_return(&r.eval)}))).collect::<Vec<_>>(),
         "bounds": ys.iter().flat_map(|y| y.bounds()).map(|bd| json!({"name": bd.name, "scenario": bd.scenario, "tries": bd.tries,

@@ -44,9 +44,16 @@ interface Difference {
   excludes_zero: boolean;
 }
 
+/** A method minus always chase or the rule of its own game (`chase_sync` beside no_edm). */
+interface OwnGameDifference extends Difference {
+  yardstick: string;
+}
+
 interface Report {
   rows: ReportRow[];
   differences: Difference[];
+  /** Absent from an older server. */
+  own_game_differences?: OwnGameDifference[];
   yardsticks: { name: string; scenario: string; win_rate: number | null; return: number | null }[];
   /** `bound` in the event-driven game, `bound_sync` in the game without EDM (absent: `bound`, an older server). */
   bounds: { name?: string; scenario: string; tries: number; win_rate: number }[];
@@ -323,15 +330,23 @@ export function compareView(root: HTMLElement): () => void {
     if (!report) return;
     const rows = [...report.rows].sort((a, b) => scaleOrder(a.scenario, b.scenario) || kindOrder(a.kind) - kindOrder(b.kind) || methodOrder(a.method, b.method));
     const diff = new Map(report.differences.map((d) => [`${d.method}|${d.scenario}`, d]));
+    // Keyed by the yardstick's base name: chase_sync is no_edm's chase.
+    const own = new Map((report.own_game_differences ?? []).map((d) => [`${d.method}|${d.scenario}|${d.yardstick.replace(/_sync$/, "")}`, d]));
     const ms = (m: number | null, s: number | null, f: (x: number) => string) => (m === null ? "" : `${f(m)}${s === null ? "" : ` ± ${f(s)}`}`);
     const pp = (x: number) => `${x >= 0 ? "+" : ""}${(100 * x).toFixed(1)}`;
+    const ownCell = (r: ReportRow, base: string) => {
+      const d = r.kind === "method" ? own.get(`${r.method}|${r.scenario}|${base}`) : undefined;
+      if (!d) return h("td.num", {}, "");
+      const text = `${pp(d.win_rate_diff)} [${pp(d.ci_low)}, ${pp(d.ci_high)}]${d.yardstick === base ? "" : ` vs ${d.yardstick}`}`;
+      return h("td.num", { "data-own": `${base}|${d.yardstick}` }, d.excludes_zero ? h("b", {}, text) : text);
+    };
     fill(
       table,
       h("h2", {}, `Table II · batch #${sel.batch}`),
       h(
         "table.table2",
         {},
-        h("thead", {}, h("tr", {}, ["scale", "method", "kind", "seeds", "win rate", "return", "train minutes", "Δ win vs ours (pp)", "95 % CI (pp)", "excludes 0"].map((t) => h("th", {}, t)))),
+        h("thead", {}, h("tr", {}, ["scale", "method", "kind", "seeds", "win rate", "return", "train minutes", "Δ win vs ours (pp)", "95 % CI (pp)", "excludes 0", "Δ vs chase of its game (pp, 95 % CI)", "Δ vs the rule of its game"].map((t) => h("th", {}, t)))),
         h(
           "tbody",
           {},
@@ -350,11 +365,13 @@ export function compareView(root: HTMLElement): () => void {
               h("td.num", {}, d ? pp(d.win_rate_diff) : ""),
               h("td.num", {}, d ? `[${pp(d.ci_low)}, ${pp(d.ci_high)}]` : ""),
               h("td", {}, d ? (d.excludes_zero ? h("b", {}, "yes") : "no") : ""),
+              ownCell(r, "chase"),
+              ownCell(r, "rule"),
             );
           }),
         ),
       ),
-      h("p.small.muted", {}, "Win rates are the protocol's evaluation; the differences pair seeds and layouts with ours (bootstrap CI, from the batch's report)."),
+      h("p.small.muted", {}, "Win rates are the protocol's evaluation; the differences pair seeds and layouts with ours, and each method with always chase and the rule played in its own game (no_edm: chase_sync, rule_sync; bootstrap CI, from the batch's report; bold: the interval excludes 0)."),
       report.files.length ? h("p.links.small", {}, report.files.map((f) => h("a", { href: `/api/v1/batches/${sel.batch}/report/${f}`, download: f }, f))) : null,
     );
   }
