@@ -437,9 +437,9 @@ try {
   // (`_sync`) only beside no_edm, as in the report's figures. The batch is routed (its report and
   // its runs list: the no_edm runs, one of them also as smarl) so that no yardsticks job runs.
   const yards = ["random", "chase", "rule", "chase_sync", "rule_sync"].map((name, i) => ({ name, scenario: "v4", win_rate: 0.1 * (i + 1), return: -50 + 10 * i }));
-  const row = { kind: "method", method: "no_edm", scenario: "v4", seeds: 3, return_mean: 1, return_std: 2, train_minutes_mean: 1, train_minutes_std: 0, win_rate_mean: 0.26, win_rate_std: 0.05 };
+  const fakeRow = { kind: "method", method: "no_edm", scenario: "v4", seeds: 3, return_mean: 1, return_std: 2, train_minutes_mean: 1, train_minutes_std: 0, win_rate_mean: 0.26, win_rate_std: 0.05 };
   const ownDiff = { method: "no_edm", yardstick: "chase_sync", kind: "method", scenario: "v4", seeds: 3, layouts: 100, win_rate_diff: -0.122, ci_low: -0.212, ci_high: -0.046, excludes_zero: true };
-  const fakeReport = { rows: [row], differences: [], own_game_differences: [ownDiff], yardsticks: yards, bounds: [{ name: "bound", scenario: "v4", tries: 4, win_rate: 0.42 }, { name: "bound_sync", scenario: "v4", tries: 4, win_rate: 0.83 }], cells: 4, cells_done: 4, files: [] };
+  const fakeReport = { rows: [fakeRow], differences: [], own_game_differences: [ownDiff], yardsticks: yards, bounds: [{ name: "bound", scenario: "v4", tries: 4, win_rate: 0.42 }, { name: "bound_sync", scenario: "v4", tries: 4, win_rate: 0.83 }], cells: 4, cells_done: 4, files: [] };
   const batchRuns = [...allDone, { ...allDone[0], method: "smarl" }];
   await page.route(/\/api\/v1\/batches\/999999\/report$/, (r) => r.fulfill({ json: fakeReport }));
   await page.route(/\/api\/v1\/runs\?batch=999999/, (r) => r.fulfill({ json: { items: batchRuns, total: batchRuns.length, limit: 500, offset: 0 } }));
