@@ -14,7 +14,7 @@ use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_learn::experiment::Grid;
+use swarm_learn::experiment::{Grid, ScenarioYardsticks};
 use swarm_learn::RunSpec;
 use tokio_util::sync::CancellationToken;
 
@@ -218,11 +218,7 @@ pub fn experiment(
         bar.finish_and_clear();
         let b = store.batch(batch).await.map_err(runtime)?.ok_or_else(|| CliError::Runtime(format!("batch {batch} was deleted")))?;
         let cells = store.batch_cells(batch, &grid).await.map_err(runtime)?;
-        let (mut yardsticks, mut bounds) = (Vec::new(), Vec::new());
-        for y in store.yardsticks(batch).await.map_err(runtime)? {
-            bounds.extend(y.bounds().cloned());
-            yardsticks.extend(y.yardsticks);
-        }
+        let (yardsticks, bounds) = ScenarioYardsticks::split_all(store.yardsticks(batch).await.map_err(runtime)?);
         store.pool.close().await;
         let summary = swarm_learn::report::write_report(out, grid.budget, &cells, &yardsticks, &bounds).map_err(|e| runtime(format!("{}: {e}", out.display())))?;
         if json_lines {

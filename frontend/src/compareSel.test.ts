@@ -1,7 +1,7 @@
 // Unit tests of the compare view's URL state and its split into Fig. 2 / Fig. 3 panels.
 
 import { describe, expect, it } from "vitest";
-import { methodColour, panels, panelYardsticks, parseSelection, selectionQuery } from "./compareSel";
+import { methodColour, panels, panelYardsticks, parseSelection, selectionQuery, yardstickBase } from "./compareSel";
 
 describe("compare selection", () => {
   it("reads and writes the URL, dropping malformed values", () => {
@@ -44,5 +44,6 @@ describe("compare selection", () => {
     expect(names(["ours", "smarl"])).toEqual(["random", "chase", "rule"]);
     expect(names(["ours", "no_edm"])).toEqual(["random", "chase", "rule", "chase_sync", "rule_sync"]);
     expect(names(["mine"])).toEqual(["random", "chase", "rule"]);
+    expect(["chase_sync", "bound_sync", "rule", "bound"].map(yardstickBase)).toEqual(["chase", "bound", "rule", "bound"]);
   });
 });

@@ -104,6 +104,11 @@ export function isSyncYardstick(name: string): boolean {
   return name.endsWith("_sync");
 }
 
+/** The yardstick's name in the event-driven game: `chase_sync` -> `chase`. */
+export function yardstickBase(name: string): string {
+  return isSyncYardstick(name) ? name.slice(0, -"_sync".length) : name;
+}
+
 /**
  * The yardsticks a panel draws, as the report's figures do: those of the game without
  * EDM only beside a method whose preset plays that game (`timing` "sync", `no_edm`);

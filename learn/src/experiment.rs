@@ -205,6 +205,18 @@ impl ScenarioYardsticks {
     pub fn bounds(&self) -> impl Iterator<Item = &BoundResult> {
         self.bound.iter().chain(&self.other_bounds)
     }
+
+    /// The yardsticks and the bounds of every scenario of `all`, as the report takes them.
+    pub fn split_all(
+        all: impl IntoIterator<Item = ScenarioYardsticks>,
+    ) -> (Vec<YardstickResult>, Vec<BoundResult>) {
+        let (mut yardsticks, mut bounds) = (Vec::new(), Vec::new());
+        for y in all {
+            bounds.extend(y.bounds().cloned());
+            yardsticks.extend(y.yardsticks);
+        }
+        (yardsticks, bounds)
+    }
 }
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Option<T> {
@@ -252,27 +264,9 @@ fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
     let out = match read_json::<ScenarioYardsticks>(&path) {
         // Written before the other games' yardsticks were measured: add the missing ones.
         Some(mut found) => {
-            let (mut missing, mut missing_bounds) = (Vec::new(), Vec::new());
-            for spec in other_games(grid, scenario)? {
-                let timing = spec.game.macro_actions.timing;
-                let ys: Vec<Yardstick> = own_game_yardsticks()
-                    .into_iter()
-                    .filter(|y| {
-                        let name = report::yardstick_name(y.name(), timing);
-                        !found.yardsticks.iter().any(|f| f.name == name)
-                    })
-                    .collect();
-                missing.extend(yardsticks_in(grid, &spec, scenario, &ys)?);
-                let name = report::yardstick_name(report::BOUND_NAME, timing);
-                if found.bound.is_some() && !found.other_bounds.iter().any(|b| b.name == name) {
-                    missing_bounds.extend(bound_in(grid, &spec, scenario)?);
-                }
-            }
-            if missing.is_empty() && missing_bounds.is_empty() {
+            if !add_other_games(grid, scenario, &mut found)? {
                 return Ok(found);
             }
-            found.yardsticks.extend(missing);
-            found.other_bounds.extend(missing_bounds);
             found
         }
         None => measure_yardsticks(grid, scenario)?,
@@ -298,24 +292,47 @@ pub fn measure_yardsticks(grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
             Yardstick::Rule(Default::default()),
         ],
     )?;
+    let mut out = ScenarioYardsticks {
+        yardsticks: results,
+        bound: bound_in(grid, &spec, scenario)?,
+        other_bounds: Vec::new(),
+    };
     // ...and chase, the rule and the bound also in each other macro-action game of the
     // grid: without them `no_edm` would be read against another game's, and in the sync
     // game always chase wins more (docs/results/learning.md, "The decision schedule").
-    let mut other_bounds = Vec::new();
-    for other in other_games(grid, scenario)? {
-        results.extend(yardsticks_in(
-            grid,
-            &other,
-            scenario,
-            &own_game_yardsticks(),
-        )?);
-        other_bounds.extend(bound_in(grid, &other, scenario)?);
+    add_other_games(grid, scenario, &mut out)?;
+    Ok(out)
+}
+
+/// Measures what `ys` lacks of chase, the rule and the bound in each game of
+/// [`other_games`] and adds it; whether anything was added.
+fn add_other_games(
+    grid: &Grid,
+    scenario: &str,
+    ys: &mut ScenarioYardsticks,
+) -> Result<bool, LearnError> {
+    let mut added = false;
+    for spec in other_games(grid, scenario)? {
+        let timing = spec.game.macro_actions.timing;
+        let lacking: Vec<Yardstick> = own_game_yardsticks()
+            .into_iter()
+            .filter(|y| {
+                let name = report::yardstick_name(y.name(), timing);
+                !ys.yardsticks.iter().any(|f| f.name == name)
+            })
+            .collect();
+        let found = yardsticks_in(grid, &spec, scenario, &lacking)?;
+        let name = report::yardstick_name(report::BOUND_NAME, timing);
+        let bound = if ys.other_bounds.iter().any(|b| b.name == name) {
+            None
+        } else {
+            bound_in(grid, &spec, scenario)?
+        };
+        added |= !found.is_empty() || bound.is_some();
+        ys.yardsticks.extend(found);
+        ys.other_bounds.extend(bound);
     }
-    Ok(ScenarioYardsticks {
-        yardsticks: results,
-        bound: bound_in(grid, &spec, scenario)?,
-        other_bounds,
-    })
+    Ok(added)
 }
 
 /// The winnable bound on the protocol's layouts in `spec`'s game, named for that game
@@ -474,15 +491,9 @@ pub fn finished_cells(dir: &Path, grid: &Grid) -> Vec<Cell> {
 /// Writes the report of what `dir` holds now.
 pub fn write_report(dir: &Path, grid: &Grid) -> Result<ReportSummary, LearnError> {
     let cells = finished_cells(dir, grid);
-    let (mut ys, mut bounds) = (Vec::new(), Vec::new());
-    for s in &grid.scenarios {
-        if let Some(y) =
-            read_json::<ScenarioYardsticks>(&dir.join("yardsticks").join(format!("{s}.json")))
-        {
-            bounds.extend(y.bounds().cloned());
-            ys.extend(y.yardsticks);
-        }
-    }
+    let (ys, bounds) = ScenarioYardsticks::split_all(grid.scenarios.iter().filter_map(|s| {
+        read_json::<ScenarioYardsticks>(&dir.join("yardsticks").join(format!("{s}.json")))
+    }));
     report::write_report(dir, grid.budget, &cells, &ys, &bounds).map_err(|e| LearnError::io(dir, e))
 }
 

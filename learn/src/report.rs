@@ -1286,6 +1286,7 @@ fn report_markdown(
     budget: Budget,
     rows: &[Row],
     diffs: &[PairedDifference],
+    own_game: &[(&str, Vec<OwnGameDifference>)],
     cells: &[Cell],
     yardsticks: &[YardstickResult],
     bounds: &[BoundResult],
@@ -1347,8 +1348,7 @@ fn report_markdown(
          policies, with other win rates, than in the event-driven game of the other \
          methods. SMARL, without macro-actions, is read against the event-driven ones.\n\n",
     );
-    for base in OWN_GAME_YARDSTICKS {
-        let d = own_game_differences(cells, yardsticks, base);
+    for (base, d) in own_game {
         if d.is_empty() {
             let _ = writeln!(
                 out,
@@ -1356,7 +1356,7 @@ fn report_markdown(
             );
         } else {
             let header = format!("| method − {base} |");
-            let table = paired_markdown(&own_game_labelled(&d));
+            let table = paired_markdown(&own_game_labelled(d));
             out.push_str(&table.replacen("| vs `ours` |", &header, 1));
             out.push('\n');
         }
@@ -2146,6 +2146,11 @@ pub fn write_report(
     fs::create_dir_all(dir)?;
     let rows = table_rows(cells, yardsticks, bounds);
     let differences = paired_differences(cells, yardsticks, bounds);
+    // Every method against always chase, then the rule, of its own game.
+    let own_game: Vec<(&str, Vec<OwnGameDifference>)> = OWN_GAME_YARDSTICKS
+        .iter()
+        .map(|&base| (base, own_game_differences(cells, yardsticks, base)))
+        .collect();
     let mut files = Vec::new();
     let mut write = |name: &str, text: String| -> io::Result<()> {
         fs::write(dir.join(name), text)?;
@@ -2155,19 +2160,23 @@ pub fn write_report(
     write("table2.csv", table2_csv(&rows))?;
     write(
         "table2.md",
-        report_markdown(budget, &rows, &differences, cells, yardsticks, bounds),
+        report_markdown(
+            budget,
+            &rows,
+            &differences,
+            &own_game,
+            cells,
+            yardsticks,
+            bounds,
+        ),
     )?;
     write("curves.csv", curves_csv(cells))?;
     write("eval_curves.csv", eval_curves_csv(cells))?;
     files.extend(write_figures(dir, cells, yardsticks, bounds)?);
-    let own_game = OWN_GAME_YARDSTICKS
-        .iter()
-        .flat_map(|base| own_game_differences(cells, yardsticks, base))
-        .collect();
     Ok(ReportSummary {
         rows,
         differences,
-        own_game,
+        own_game: own_game.into_iter().flat_map(|(_, d)| d).collect(),
         files,
     })
 }
@@ -2459,7 +2468,7 @@ mod tests {
         assert_eq!(d[1].method, "ctde_hmarl − fd_hmarl");
         assert_eq!(d[1].seeds, 1, "only the seeds both have");
         assert!(close(d[1].win_rate_diff, 0.75, 1e-12));
-        let md = report_markdown(Budget::Paper, &[], &[], &cells, &[], &[]);
+        let md = report_markdown(Budget::Paper, &[], &[], &[], &cells, &[], &[]);
         assert!(md.contains("| ctde_hmarl − fc_hmarl | +25.0 ["), "{md}");
     }
 

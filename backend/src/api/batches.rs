@@ -328,11 +328,7 @@ async fn report(
     let lock = st.report_lock.clone();
     let summary = tokio::task::spawn_blocking(move || {
         let _guard = lock.lock();
-        let (mut yardsticks, mut bounds) = (Vec::new(), Vec::new());
-        for y in ys {
-            bounds.extend(y.bounds().cloned());
-            yardsticks.extend(y.yardsticks);
-        }
+        let (yardsticks, bounds) = swarm_learn::experiment::ScenarioYardsticks::split_all(ys);
         swarm_learn::report::write_report(&dir, budget, &cells, &yardsticks, &bounds)
     })
     .await

@@ -8,7 +8,7 @@ import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import { ApiError, get, type Batch, type Page, type Preset, type Run, type Scenarios } from "../api";
 import { align, bands, commonWidth, toCsv, type BandKind, type BandPoint, type RunBuckets } from "../bands";
-import { methodColour, methodOrder, panels, panelYardsticks, parseSelection, scaleOrder, selectionQuery, type Panel, type Selection } from "../compareSel";
+import { methodColour, methodOrder, panels, panelYardsticks, parseSelection, scaleOrder, selectionQuery, yardstickBase, type Panel, type Selection } from "../compareSel";
 import { fill, h } from "../dom";
 import { num, pct } from "../format";
 
@@ -277,13 +277,12 @@ export function compareView(root: HTMLElement): () => void {
       // (and the winnable bound for the win rate) at this scale.
       const refs: { name: string; value: number }[] = [];
       if (report) {
-        const atScale = report.yardsticks.filter((y) => y.scenario === p.scenario);
-        for (const y of panelYardsticks(atScale, p.methods, (m) => timings.get(m))) {
+        const shown = <Y extends { name: string; scenario: string }>(ys: Y[]) => panelYardsticks(ys.filter((y) => y.scenario === p.scenario), p.methods, (m) => timings.get(m));
+        for (const y of shown(report.yardsticks)) {
           const v = metric === "win" ? y.win_rate : y.return;
           if (v !== null && Number.isFinite(v)) refs.push({ name: y.name, value: v });
         }
-        const bounds = report.bounds.filter((b) => b.scenario === p.scenario).map((b) => ({ ...b, name: b.name ?? "bound" }));
-        if (metric === "win") for (const b of panelYardsticks(bounds, p.methods, (m) => timings.get(m))) refs.push({ name: b.name, value: b.win_rate });
+        if (metric === "win") for (const b of shown(report.bounds.map((b) => ({ ...b, name: b.name ?? "bound" })))) refs.push({ name: b.name, value: b.win_rate });
       }
       for (const r of refs) {
         cols.push(xs.map(() => r.value));
@@ -331,7 +330,7 @@ export function compareView(root: HTMLElement): () => void {
     const rows = [...report.rows].sort((a, b) => scaleOrder(a.scenario, b.scenario) || kindOrder(a.kind) - kindOrder(b.kind) || methodOrder(a.method, b.method));
     const diff = new Map(report.differences.map((d) => [`${d.method}|${d.scenario}`, d]));
     // Keyed by the yardstick's base name: chase_sync is no_edm's chase.
-    const own = new Map((report.own_game_differences ?? []).map((d) => [`${d.method}|${d.scenario}|${d.yardstick.replace(/_sync$/, "")}`, d]));
+    const own = new Map((report.own_game_differences ?? []).map((d) => [`${d.method}|${d.scenario}|${yardstickBase(d.yardstick)}`, d]));
     const ms = (m: number | null, s: number | null, f: (x: number) => string) => (m === null ? "" : `${f(m)}${s === null ? "" : ` ± ${f(s)}`}`);
     const pp = (x: number) => `${x >= 0 ? "+" : ""}${(100 * x).toFixed(1)}`;
     const ownCell = (r: ReportRow, base: string) => {
