@@ -282,7 +282,7 @@ fn yardsticks(dir: &Path, grid: &Grid, scenario: &str) -> Result<ScenarioYardsti
 pub fn measure_yardsticks(grid: &Grid, scenario: &str) -> Result<ScenarioYardsticks, LearnError> {
     // The yardsticks play in the game of the grid's `ours` (event timing)...
     let spec = grid.spec("ours", scenario, 0)?;
-    let mut results = yardsticks_in(
+    let results = yardsticks_in(
         grid,
         &spec,
         scenario,
