@@ -311,31 +311,41 @@ pub async fn delete_batch(State(st): State<AppState>, Id(id): Id) -> ApiResult<S
     Ok(StatusCode::NO_CONTENT)
 }
 
-/// Rebuilds the report files of a batch when cells finished since the last build.
-async fn report(
-    st: &AppState,
-    id: i64,
-) -> ApiResult<(
-    Batch,
-    swarm_learn::report::ReportSummary,
-    std::path::PathBuf,
-)> {
-    let b = batch_or_404(st, id).await?;
-    let cells = st.store.batch_cells(id, &b.grid).await?;
-    let ys = st.store.yardsticks(id).await?;
-    let budget = b.grid.budget;
+/// A batch's report as the two report routes use it: the batch, the summary, the
+/// folder of its files, and the yardsticks and bounds it was built from (read from the
+/// store once per request).
+struct BatchReport {
+    batch: Batch,
+    summary: swarm_learn::report::ReportSummary,
+    dir: std::path::PathBuf,
+    yardsticks: Vec<swarm_learn::report::YardstickResult>,
+    bounds: Vec<swarm_learn::report::BoundResult>,
+}
+
+/// Rebuilds the report files of a batch from its finished cells and yardsticks.
+async fn report(st: &AppState, id: i64) -> ApiResult<BatchReport> {
+    let batch = batch_or_404(st, id).await?;
+    let cells = st.store.batch_cells(id, &batch.grid).await?;
+    let (yardsticks, bounds) =
+        swarm_learn::experiment::ScenarioYardsticks::split_all(st.store.yardsticks(id).await?);
+    let budget = batch.grid.budget;
     let dir = st.data.join("batches").join(id.to_string()).join("report");
     let lock = st.report_lock.clone();
-    let summary = tokio::task::spawn_blocking(move || {
+    let (summary, dir, yardsticks, bounds) = tokio::task::spawn_blocking(move || {
         let _guard = lock.lock();
-        let (yardsticks, bounds) = swarm_learn::experiment::ScenarioYardsticks::split_all(ys);
         swarm_learn::report::write_report(&dir, budget, &cells, &yardsticks, &bounds)
+            .map(|summary| (summary, dir, yardsticks, bounds))
     })
     .await
     .map_err(ApiError::internal)?
     .map_err(ApiError::internal)?;
-    let dir = st.data.join("batches").join(id.to_string()).join("report");
-    Ok((b, summary, dir))
+    Ok(BatchReport {
+        batch,
+        summary,
+        dir,
+        yardsticks,
+        bounds,
+    })
 }
 
 /// The batch's report: Table II rows, the paired differences to `ours` and of each
@@ -344,18 +354,23 @@ async fn report(
 #[utoipa::path(get, path = "/api/v1/batches/{id}/report", tag = "batches", params(("id" = i64, Path)),
     responses((status = 200, body = Object), (status = "4XX", body = ErrorBody)))]
 pub async fn batch_report(State(st): State<AppState>, Id(id): Id) -> ApiResult<Json<Value>> {
-    let (b, summary, _) = report(&st, id).await?;
-    let ys = st.store.yardsticks(id).await?;
+    let BatchReport {
+        batch,
+        summary,
+        yardsticks,
+        bounds,
+        ..
+    } = report(&st, id).await?;
     Ok(Json(json!({
         "rows": summary.rows,
         "differences": summary.differences,
         "own_game_differences": summary.own_game,
-        "yardsticks": ys.iter().flat_map(|y| y.yardsticks.iter().map(|r| json!({"name": r.name, "scenario": r.scenario,
-            "win_rate": swarm_learn::report::cell_win_rate(&r.eval), "return": swarm_learn::report::cell_return(&r.eval)}))).collect::<Vec<_>>(),
-        "bounds": ys.iter().flat_map(|y| y.bounds()).map(|bd| json!({"name": bd.name, "scenario": bd.scenario, "tries": bd.tries,
+        "yardsticks": yardsticks.iter().map(|r| json!({"name": r.name, "scenario": r.scenario,
+            "win_rate": swarm_learn::report::cell_win_rate(&r.eval), "return": swarm_learn::report::cell_return(&r.eval)})).collect::<Vec<_>>(),
+        "bounds": bounds.iter().map(|bd| json!({"name": bd.name, "scenario": bd.scenario, "tries": bd.tries,
             "win_rate": bd.won.iter().filter(|w| **w).count() as f64 / bd.won.len().max(1) as f64})).collect::<Vec<_>>(),
-        "cells": b.cells,
-        "cells_done": b.cells_done,
+        "cells": batch.cells,
+        "cells_done": batch.cells_done,
         "files": summary.files,
     })))
 }
@@ -369,7 +384,7 @@ pub async fn batch_report_file(
     Path((id, file)): Path<(String, String)>,
 ) -> ApiResult<Response> {
     let id = super::extract::parse_id(&id)?;
-    let (_, summary, dir) = report(&st, id).await?;
+    let BatchReport { summary, dir, .. } = report(&st, id).await?;
     // Only a name the report wrote: nothing from the client reaches a path otherwise.
     let Some(name) = summary.files.iter().find(|f| **f == file) else {
         return Err(ApiError::new(
