@@ -1773,7 +1773,13 @@ struct PanelYard {
     dash: (u32, u32),
 }
 
+/// The least room right of a panel's plot for the yardsticks' labels; a wider label
+/// (e.g. `bound_sync ≥100%`) widens it.
 const LABEL_MARGIN: u32 = 120;
+/// Gap between the plot's right edge and a yardstick's label, in pixels.
+const LABEL_GAP: i32 = 6;
+/// Size of the yardsticks' labels.
+const LABEL_FONT_SIZE: u32 = 16;
 
 #[allow(clippy::too_many_arguments)]
 fn draw_panel<DB: DrawingBackend>(
@@ -1795,10 +1801,17 @@ fn draw_panel<DB: DrawingBackend>(
     let (x_prec, y_prec) = (usize::from(x_span < 2.0), prec(y_range.1 - y_range.0));
     // Whole episodes: no more labels than episodes in the range.
     let x_labels = (x_span.clamp(0.0, 100.0) as usize + 1).clamp(2, 10);
+    // Room for the widest label, so none is cut at the panel's edge.
+    let label_style = TextStyle::from((FONT, LABEL_FONT_SIZE).into_font());
+    let mut margin_right = LABEL_MARGIN;
+    for y in yards {
+        let (w, _) = area.estimate_text_size(&y.label, &label_style)?;
+        margin_right = margin_right.max(w + 2 * LABEL_GAP as u32); // a gap on each side
+    }
     let mut chart = ChartBuilder::on(area)
         .caption(caption, (FONT, 24))
         .margin(12)
-        .margin_right(LABEL_MARGIN)
+        .margin_right(margin_right)
         .x_label_area_size(56)
         .y_label_area_size(76)
         .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)?;
@@ -1884,10 +1897,10 @@ fn draw_panel<DB: DrawingBackend>(
         }
     }
     for (py, y) in labels {
-        let style = TextStyle::from((FONT, 16).into_font())
+        let style = label_style
             .color(&y.color)
             .pos(Pos::new(HPos::Left, VPos::Center));
-        root.draw(&Text::new(y.label.clone(), (xr.end + 6, py), style))?;
+        root.draw(&Text::new(y.label.clone(), (xr.end + LABEL_GAP, py), style))?;
     }
     Ok(())
 }
